@@ -1,0 +1,187 @@
+"""Behaviour cloning: fit a normalizer, build a policy for a dataset, and train it.
+
+The trainer knows only ``policy.compute_loss(batch)``; every head trains through the same loop.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+from tqdm import tqdm
+
+from ilkit.data.dataset import Dataset, StepArrays
+from ilkit.data.normalizer import Normalizer
+from ilkit.data.schema import ACTION, OBS
+from ilkit.data.windows import Windows
+from ilkit.errors import IlkitError
+from ilkit.policies.checkpoint import save_policy
+from ilkit.policies.config import PolicyConfig
+from ilkit.policies.policy import Policy, build_policy
+
+# A sampler draws the window indices of one batch: (batch_size, generator) -> (B,) long tensor.
+Sampler = Callable[[int, torch.Generator], torch.Tensor]
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings (the policy's shape lives in PolicyConfig)."""
+
+    steps: int = 3000
+    """Gradient steps."""
+    batch_size: int = 256
+    """Windows per batch."""
+    lr: float = 1e-3
+    """Peak learning rate of AdamW."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    warmup_steps: int = 100
+    """Linear warm-up steps before the cosine decay."""
+    grad_clip: float = 1.0
+    """Max gradient norm (0 disables clipping)."""
+    ema: float = 0.0
+    """EMA decay of the weights (e.g. 0.999); 0 disables. The saved weights are the EMA ones."""
+    seed: int = 0
+    """Seeds weight init and batch sampling."""
+    log_every: int = 50
+    """Steps between metric rows in metrics.csv."""
+    progress: bool = True
+    """Show a progress bar (only on a terminal)."""
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.batch_size < 1:
+            raise IlkitError(f"steps and batch_size must be >= 1, got steps={self.steps}, batch_size={self.batch_size}")
+        if not 0.0 <= self.ema < 1.0:
+            raise IlkitError(f"ema must be in [0, 1), got {self.ema}")
+        if self.lr <= 0:
+            raise IlkitError(f"lr must be > 0, got {self.lr}")
+
+
+@dataclass
+class TrainResult:
+    losses: list[float]
+    seconds: float
+    samples_per_second: float
+    metrics: list[dict[str, float]] = field(default_factory=list)
+
+
+def fit_normalizer(steps: StepArrays, discrete: bool) -> Normalizer:
+    """mean_std for observations, min_max to [-1, 1] for continuous actions, identity for discrete ones."""
+    modes = {OBS: "mean_std", ACTION: "identity" if discrete else "min_max"}
+    return Normalizer.fit({OBS: steps.obs, ACTION: steps.action}, modes)
+
+
+def policy_config_for(dataset: Dataset, head: str, **overrides: Any) -> PolicyConfig:
+    """A PolicyConfig whose shapes come from the dataset's schema."""
+    act = dataset.info.action
+    return PolicyConfig(
+        head=head,
+        obs_shape=dataset.info.obs.shape,
+        action_dim=act.size,
+        action_choices=act.choices,
+        **overrides,
+    )
+
+
+def lr_factor(step: int, warmup: int, total: int) -> float:
+    """Linear warm-up to 1, then cosine decay to 0 at ``total``."""
+    if step < warmup:
+        return (step + 1) / warmup
+    progress = (step - warmup) / max(1, total - warmup)
+    return 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
+
+
+def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | Path | None = None,
+          sampler: Sampler | None = None, extra: dict[str, Any] | None = None) -> TrainResult:
+    """Trains ``policy`` in place on ``windows``; writes metrics.csv (and a checkpoint) into ``out_dir``."""
+    gen = torch.Generator().manual_seed(config.seed)
+    sampler = sampler or (lambda b, g: torch.randint(0, len(windows), (b,), generator=g))
+    opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, config.warmup_steps, config.steps))
+    ema = [p.detach().clone() for p in policy.parameters()] if config.ema > 0 else None
+    rows: list[dict[str, float]] = []
+    losses: list[float] = []
+    writer = _tensorboard(out_dir)
+    policy.train()
+    start = time.perf_counter()
+    bar = tqdm(range(config.steps), disable=None if config.progress else True, desc=f"train {policy.config.head}",
+               unit="step", dynamic_ncols=True)
+    for step in bar:
+        batch = windows.batch(sampler(config.batch_size, gen))
+        loss, metrics = policy.compute_loss(batch)
+        if not torch.isfinite(loss):
+            raise IlkitError(f"training diverged at step {step}: loss is {loss.item()} (lower --lr?)")
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if config.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), config.grad_clip)
+        opt.step()
+        sched.step()
+        if ema is not None:
+            with torch.no_grad():
+                for e, p in zip(ema, policy.parameters()):
+                    e.lerp_(p.detach(), 1 - config.ema)
+        losses.append(loss.item())
+        if step % config.log_every == 0 or step == config.steps - 1:
+            elapsed = time.perf_counter() - start
+            row = {"step": step, "loss": loss.item(), "lr": sched.get_last_lr()[0],
+                   "samples_per_s": (step + 1) * config.batch_size / max(elapsed, 1e-9), **metrics}
+            rows.append(row)
+            bar.set_postfix(loss=f"{loss.item():.4f}", sps=f"{row['samples_per_s']:.0f}")
+            if writer is not None:
+                for k, v in row.items():
+                    if k != "step":
+                        writer.add_scalar(k, v, step)
+    seconds = time.perf_counter() - start
+    if ema is not None:
+        with torch.no_grad():
+            for e, p in zip(ema, policy.parameters()):
+                p.copy_(e)
+    policy.eval()
+    if writer is not None:
+        writer.close()
+    result = TrainResult(losses, seconds, config.steps * config.batch_size / max(seconds, 1e-9), rows)
+    if out_dir is not None:
+        _write_csv(Path(out_dir) / "metrics.csv", rows)
+        save_policy(policy, out_dir, {"train": asdict(config), "train_seconds": seconds, **(extra or {})})
+    return result
+
+
+def train_on_dataset(dataset: Dataset, head: str, config: TrainConfig, out_dir: str | Path | None = None,
+                     episodes: list[int] | None = None, **policy_overrides: Any) -> tuple[Policy, TrainResult]:
+    """The whole BC recipe: load steps, fit the normalizer, build windows and the policy, train, save."""
+    steps = dataset.load_steps(episodes)
+    pcfg = policy_config_for(dataset, head, **policy_overrides)
+    torch.manual_seed(config.seed)
+    policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
+    windows = Windows(steps, n_obs=pcfg.n_obs, chunk=pcfg.chunk)
+    extra = {"dataset": {"path": str(dataset.root), "env_id": dataset.info.env_id, "episodes": len(steps.metas),
+                         "steps": int(len(steps.action)), "features": {k: f.to_json() for k, f in dataset.info.features.items()}}}
+    result = train(policy, windows, config, out_dir, extra=extra)
+    return policy, result
+
+
+def _write_csv(path: Path, rows: list[dict[str, float]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _tensorboard(out_dir: str | Path | None) -> Any:
+    if out_dir is None:
+        return None
+    try:
+        from torch.utils.tensorboard import SummaryWriter  # needs the optional tensorboard package
+    except ImportError:
+        return None
+    return SummaryWriter(str(Path(out_dir) / "tb"))

@@ -1,0 +1,92 @@
+"""Recording demonstrations: run an expert through seeded episodes and append them to a dataset."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ilkit.data.dataset import Dataset
+from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
+from ilkit.envs.registry import make_env, make_expert
+from ilkit.errors import IlkitError
+from ilkit.execute.rollout import EpisodeResult, ExpertAgent, run_episodes
+
+
+def dataset_info_for(env_name: str, env: gym.Env, env_kwargs: dict[str, Any] | None = None) -> DatasetInfo:
+    """The feature schema of an env's observations and actions."""
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(obs_space, gym.spaces.Box):
+        raise IlkitError(f"env {env_name!r}: only Box observations are supported so far, got {obs_space}")
+    if isinstance(act_space, gym.spaces.Discrete):
+        action = Feature("int64", (1,), choices=int(act_space.n))
+    elif isinstance(act_space, gym.spaces.Box):
+        action = Feature("float32", act_space.shape)
+    else:
+        raise IlkitError(f"env {env_name!r}: unsupported action space {act_space}")
+    fps = float(env.metadata.get("render_fps") or 10)
+    obs = Feature("uint8" if obs_space.dtype == np.uint8 else "float32", obs_space.shape)
+    return DatasetInfo(env_id=env_name, fps=fps, features={OBS: obs, ACTION: action}, extra={"env_kwargs": env_kwargs or {}})
+
+
+def has_success_signal(result: EpisodeResult) -> bool:
+    return "is_success" in result.info or "success" in result.info
+
+
+@dataclass
+class CollectReport:
+    kept: int
+    attempts: int
+    successes: int
+    dataset: Path
+
+
+def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, expert: str = "scripted",
+            keep: str = "success", env_kwargs: dict[str, Any] | None = None, num_envs: int = 8,
+            max_attempts: int | None = None) -> CollectReport:
+    """Appends ``episodes`` expert episodes to dataset ``out`` (created if missing).
+
+    ``keep="success"`` keeps only successful episodes when the env reports success (failures are
+    retried with the next seed); ``keep="all"`` keeps failures too, with ``success: false``.
+    """
+    if keep not in ("success", "all"):
+        raise IlkitError(f"--keep {keep!r}: use success or all")
+    if episodes < 1:
+        raise IlkitError(f"--episodes must be >= 1, got {episodes}")
+    env_kwargs = dict(env_kwargs or {})
+    probe = make_env(env_name, **env_kwargs)
+    make_expert(env_name, probe, expert)  # fail early on a missing expert
+    ds = Dataset.create(out, dataset_info_for(env_name, probe, env_kwargs), exist_ok=True)
+    probe.close()
+    max_attempts = max_attempts or 5 * episodes + 20
+    kept = attempts = successes = 0
+    next_seed = seed
+    while kept < episodes and attempts < max_attempts:
+        batch = list(range(next_seed, next_seed + min(max_attempts - attempts, episodes - kept + 2)))
+        next_seed += len(batch)
+
+        def record(res: EpisodeResult) -> None:
+            nonlocal kept, successes
+            successes += int(res.success)
+            if kept >= episodes or (keep == "success" and has_success_signal(res) and not res.success):
+                return
+            ds.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="expert",
+                           interface=getattr(experts[0], "interface", "scripted"),
+                           success=res.success if has_success_signal(res) else None, seed=res.seed,
+                           tags={"expert": getattr(experts[0], "name", expert), "return": res.total_return})
+            kept += 1
+
+        experts: list[Any] = []
+
+        def make_agent(envs: list[gym.Env]) -> ExpertAgent:
+            experts.extend(make_expert(env_name, e, expert) for e in envs)
+            return ExpertAgent(experts, envs[0].action_space)
+
+        run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=record)
+        attempts += len(batch)
+    if kept < episodes:
+        raise IlkitError(f"collect {env_name}: kept only {kept} of {episodes} episodes after {attempts} attempts (try --keep all)")
+    return CollectReport(kept=kept, attempts=attempts, successes=successes, dataset=Path(out))

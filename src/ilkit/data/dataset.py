@@ -1,0 +1,363 @@
+"""Crash-safe episode datasets: one parquet file per episode, committed by a line in episodes.jsonl.
+
+Write protocol for one episode (a process killed at any moment loses at most the episode in progress):
+
+    1. data/.episode_NNNNNN.parquet.tmp   written, flushed, fsynced
+    2. rename to data/episode_NNNNNN.parquet, fsync the directory
+    3. append one line to meta/episodes.jsonl, fsync   <- the commit point
+
+On load, a truncated last jsonl line, an orphan temporary file, or a parquet file without its jsonl line
+is reported (one line each, also kept in ``Dataset.problems``) and ignored. Anything else that disagrees
+with the schema is an error naming the dataset, the episode and the field.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ilkit.data.schema import (
+    ACTION,
+    FRAME_INDEX,
+    OBS,
+    REWARD,
+    TERMINATED,
+    TIMESTAMP,
+    TRUNCATED,
+    DatasetInfo,
+    EpisodeMeta,
+    Feature,
+)
+from ilkit.errors import IlkitError
+
+log = logging.getLogger("ilkit")
+
+_EPISODE_RE = re.compile(r"^episode_(\d{6})\.parquet$")
+_TMP_RE = re.compile(r"^\.episode_(\d{6})\.parquet\.tmp$")
+
+
+@dataclass
+class Episode:
+    """One episode in memory: per-step arrays (T, *shape) and its metadata."""
+
+    obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    meta: EpisodeMeta
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.action)
+
+
+@dataclass
+class StepArrays:
+    """Several episodes concatenated along time, with the episode of every step."""
+
+    obs: np.ndarray  # (N, *obs_shape)
+    action: np.ndarray  # (N, *action_shape)
+    episode: np.ndarray  # (N,) position of the step's episode in ``metas``
+    metas: list[EpisodeMeta]
+
+    @property
+    def starts(self) -> np.ndarray:
+        """(E,) first global step of each episode."""
+        lengths = np.array([m.length for m in self.metas], dtype=np.int64)
+        return np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+
+    @property
+    def ends(self) -> np.ndarray:
+        """(E,) last global step (inclusive) of each episode."""
+        lengths = np.array([m.length for m in self.metas], dtype=np.int64)
+        return np.cumsum(lengths).astype(np.int64) - 1
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _check_array(name: str, where: str, arr: np.ndarray, feat: Feature, length: int) -> np.ndarray:
+    """Validates one per-step array against its feature and returns it in the schema's dtype."""
+    arr = np.asarray(arr)
+    if arr.ndim == len(feat.shape) and feat.shape == (1,) and arr.shape == (length,):
+        arr = arr.reshape(length, 1)
+    if arr.shape != (length, *feat.shape):
+        raise IlkitError(f"{where}: {name} has shape {arr.shape} but the dataset declares {(length, *feat.shape)}")
+    kind = np.dtype(feat.dtype).kind
+    if arr.dtype.kind != kind and not (kind in "iu" and arr.dtype.kind in "iu"):
+        raise IlkitError(f"{where}: {name} has dtype {arr.dtype} but the dataset declares {feat.dtype}")
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        bad = int(np.argwhere(~np.isfinite(arr.reshape(length, -1)))[0, 0])
+        raise IlkitError(f"{where}: {name} has NaN or inf at step {bad}")
+    if feat.choices is not None:
+        lo, hi = int(arr.min()), int(arr.max())
+        if lo < 0 or hi >= feat.choices:
+            raise IlkitError(f"{where}: {name} has value {lo if lo < 0 else hi} outside 0..{feat.choices - 1}")
+    return arr.astype(feat.dtype, copy=False)
+
+
+def _to_column(arr: np.ndarray, feat: Feature) -> pa.Array:
+    flat = arr.reshape(len(arr), -1)
+    values = pa.array(flat.reshape(-1), type=pa.from_numpy_dtype(np.dtype(feat.dtype)))
+    return pa.FixedSizeListArray.from_arrays(values, flat.shape[1])
+
+
+def _from_column(col: pa.ChunkedArray, feat: Feature) -> np.ndarray:
+    col = col.combine_chunks()
+    values = col.flatten().to_numpy(zero_copy_only=False)
+    return values.reshape(len(col), *feat.shape).astype(feat.dtype, copy=False)
+
+
+class Dataset:
+    """A dataset directory: open it to read, ``create`` it to write, ``add_episode`` to append."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        info_path = self.root / "meta" / "info.json"
+        if not self.root.is_dir():
+            raise IlkitError(f"dataset {self.root}: no such directory")
+        if not info_path.is_file():
+            raise IlkitError(f"dataset {self.root}: missing meta/info.json (not an ilkit dataset?)")
+        try:
+            raw = json.loads(info_path.read_text())
+        except json.JSONDecodeError as e:
+            raise IlkitError(f"dataset {self.root}: meta/info.json is not valid JSON ({e.msg} at line {e.lineno})") from None
+        self.info = DatasetInfo.from_json(raw, where=f"dataset {self.root}: meta/info.json")
+        self.problems: list[str] = []
+        self.episodes: list[EpisodeMeta] = []
+        self._good_jsonl_bytes = 0
+        self._scan()
+
+    # ---- creation -------------------------------------------------------------------------------------
+    @classmethod
+    def create(cls, root: str | Path, info: DatasetInfo, *, exist_ok: bool = False) -> "Dataset":
+        """Creates an empty dataset (or opens an existing one with the same schema when ``exist_ok``)."""
+        root = Path(root)
+        info_path = root / "meta" / "info.json"
+        if info_path.exists():
+            if not exist_ok:
+                raise IlkitError(f"dataset {root} already exists (choose another --out or remove it)")
+            ds = cls(root)
+            if ds.info.features != info.features:
+                raise IlkitError(f"dataset {root} exists with a different feature schema; use a new --out")
+            return ds
+        (root / "meta").mkdir(parents=True, exist_ok=True)
+        (root / "data").mkdir(exist_ok=True)
+        tmp = info_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(info.to_json(), indent=2) + "\n")
+        os.replace(tmp, info_path)
+        (root / "meta" / "episodes.jsonl").touch()
+        return cls(root)
+
+    # ---- scanning -------------------------------------------------------------------------------------
+    def _scan(self) -> None:
+        jsonl = self.root / "meta" / "episodes.jsonl"
+        data = self.root / "data"
+        raw = jsonl.read_bytes() if jsonl.exists() else b""
+        lines = raw.split(b"\n")
+        tail = lines.pop()  # bytes after the last newline: empty unless the last write was cut
+        good = 0
+        for n, line in enumerate(lines, start=1):
+            if not line.strip():
+                good += len(line) + 1
+                continue
+            try:
+                meta = EpisodeMeta.from_json(json.loads(line))
+            except (json.JSONDecodeError, TypeError, IlkitError) as e:
+                if n == len(lines) and not tail:
+                    tail = line  # a complete-looking but unparsable last line: also an interrupted write
+                    break
+                raise IlkitError(f"dataset {self.root}: meta/episodes.jsonl line {n} is corrupt ({e})") from None
+            if meta.index != len(self.episodes):
+                raise IlkitError(
+                    f"dataset {self.root}: meta/episodes.jsonl line {n} has index {meta.index}, expected {len(self.episodes)}"
+                )
+            self.episodes.append(meta)
+            good += len(line) + 1
+        self._good_jsonl_bytes = good
+        if tail.strip():
+            self._report(f"meta/episodes.jsonl: ignoring a truncated last line ({len(tail)} bytes, an interrupted write)")
+        names = sorted(os.listdir(data)) if data.is_dir() else []
+        for name in names:
+            if _TMP_RE.match(name):
+                self._report(f"data/{name}: ignoring an orphan temporary file (an episode interrupted while writing)")
+            elif (m := _EPISODE_RE.match(name)) and int(m.group(1)) >= len(self.episodes):
+                self._report(f"data/{name}: ignoring an episode file with no line in meta/episodes.jsonl (not committed)")
+        for meta in self.episodes:
+            if not self.episode_path(meta.index).is_file():
+                raise IlkitError(f"dataset {self.root}: episode {meta.index} is listed but data/{self.episode_path(meta.index).name} is missing")
+
+    def _report(self, msg: str) -> None:
+        self.problems.append(msg)
+        log.warning("dataset %s: %s", self.root, msg)
+
+    # ---- basic facts ----------------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    @property
+    def num_steps(self) -> int:
+        return sum(m.length for m in self.episodes)
+
+    def episode_path(self, index: int) -> Path:
+        return self.root / "data" / f"episode_{index:06d}.parquet"
+
+    # ---- writing --------------------------------------------------------------------------------------
+    def add_episode(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray | None = None,
+        terminated: np.ndarray | None = None,
+        truncated: np.ndarray | None = None,
+        *,
+        source: str = "expert",
+        interface: str = "scripted",
+        success: bool | None = None,
+        seed: int | None = None,
+        tags: dict[str, Any] | None = None,
+        extra: dict[str, np.ndarray] | None = None,
+    ) -> EpisodeMeta:
+        """Validates and appends one episode; returns its committed metadata."""
+        index = len(self.episodes)
+        where = f"dataset {self.root} episode {index}"
+        length = len(action)
+        if length == 0:
+            raise IlkitError(f"{where}: empty episode (no steps)")
+        meta = EpisodeMeta(index=index, length=length, source=source, interface=interface,
+                           success=None if success is None else bool(success), seed=seed, tags=dict(tags or {}))
+        cols: dict[str, pa.Array] = {}
+        for key, arr in ((OBS, obs), (ACTION, action)):
+            feat = self.info.features[key]
+            cols[key] = _to_column(_check_array(key, where, arr, feat, length), feat)
+        for key, arr in (extra or {}).items():
+            if key not in self.info.features:
+                raise IlkitError(f"{where}: extra column {key!r} is not declared in meta/info.json features")
+            feat = self.info.features[key]
+            cols[key] = _to_column(_check_array(key, where, arr, feat, length), feat)
+        zeros = np.zeros(length)
+        flags = np.zeros(length, dtype=bool)
+        for key, arr, dtype in ((REWARD, reward, np.float32), (TERMINATED, terminated, bool), (TRUNCATED, truncated, bool)):
+            arr = np.asarray(zeros if arr is None and dtype is np.float32 else flags if arr is None else arr)
+            if arr.shape != (length,):
+                raise IlkitError(f"{where}: {key} has shape {arr.shape}, expected ({length},)")
+            if dtype is np.float32 and not np.all(np.isfinite(arr)):
+                raise IlkitError(f"{where}: {key} has NaN or inf")
+            cols[key] = pa.array(arr.astype(dtype))
+        frames = np.arange(length, dtype=np.int64)
+        cols[TIMESTAMP] = pa.array((frames / self.info.fps).astype(np.float32))
+        cols[FRAME_INDEX] = pa.array(frames)
+        cols["episode_index"] = pa.array(np.full(length, index, dtype=np.int64))
+        table = pa.table(cols)
+
+        self._repair_for_append()
+        final = self.episode_path(index)
+        tmp = final.with_name(f".{final.name}.tmp")
+        with open(tmp, "wb") as f:
+            pq.write_table(table, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, final)
+        _fsync_dir(final.parent)
+        with open(self.root / "meta" / "episodes.jsonl", "ab") as f:
+            f.write(meta.to_json_line().encode())
+            f.flush()
+            os.fsync(f.fileno())
+        self._good_jsonl_bytes += len(meta.to_json_line().encode())
+        self.episodes.append(meta)
+        return meta
+
+    def _repair_for_append(self) -> None:
+        """Drops a truncated last jsonl line so that the next line starts cleanly."""
+        jsonl = self.root / "meta" / "episodes.jsonl"
+        if jsonl.stat().st_size != self._good_jsonl_bytes:
+            with open(jsonl, "r+b") as f:
+                f.truncate(self._good_jsonl_bytes)
+                f.flush()
+                os.fsync(f.fileno())
+
+    # ---- reading --------------------------------------------------------------------------------------
+    def load_episode(self, index: int) -> Episode:
+        """Reads and validates one committed episode."""
+        if not 0 <= index < len(self.episodes):
+            raise IlkitError(f"dataset {self.root}: no episode {index} (it has {len(self.episodes)})")
+        meta = self.episodes[index]
+        where = f"dataset {self.root} episode {index}"
+        try:
+            table = pq.read_table(self.episode_path(index))
+        except (pa.ArrowInvalid, OSError) as e:
+            raise IlkitError(f"{where}: cannot read data/{self.episode_path(index).name} ({e})") from None
+        if table.num_rows != meta.length:
+            raise IlkitError(f"{where}: parquet has {table.num_rows} rows but meta/episodes.jsonl says length {meta.length}")
+        arrays: dict[str, np.ndarray] = {}
+        for key, feat in self.info.features.items():
+            if key not in table.column_names:
+                raise IlkitError(f"{where}: column {key!r} is missing from data/{self.episode_path(index).name}")
+            try:
+                arr = _from_column(table.column(key), feat)
+            except (ValueError, pa.ArrowInvalid) as e:
+                raise IlkitError(f"{where}: {key} does not match its declared shape {feat.shape} ({e})") from None
+            arrays[key] = _check_array(key, where, arr, feat, meta.length)
+
+        def col(name: str, dtype: Any) -> np.ndarray:
+            if name not in table.column_names:
+                return np.zeros(meta.length, dtype=dtype)
+            return table.column(name).to_numpy().astype(dtype)
+
+        obs, action = arrays.pop(OBS), arrays.pop(ACTION)
+        return Episode(obs=obs, action=action, reward=col(REWARD, np.float32), terminated=col(TERMINATED, bool),
+                       truncated=col(TRUNCATED, bool), meta=meta, extra=arrays)
+
+    def iter_episodes(self, indices: Iterable[int] | None = None) -> Iterable[Episode]:
+        for i in range(len(self.episodes)) if indices is None else indices:
+            yield self.load_episode(i)
+
+    def load_steps(self, indices: Sequence[int] | None = None) -> StepArrays:
+        """Concatenates the chosen episodes (default: all) into flat per-step arrays."""
+        eps = list(self.iter_episodes(indices))
+        if not eps:
+            raise IlkitError(f"dataset {self.root}: no episodes to load")
+        return StepArrays(
+            obs=np.concatenate([e.obs for e in eps]),
+            action=np.concatenate([e.action for e in eps]),
+            episode=np.concatenate([np.full(len(e), i, dtype=np.int64) for i, e in enumerate(eps)]),
+            metas=[e.meta for e in eps],
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Counts for ``ilkit info``: episodes, steps, sources, interfaces, success."""
+        def count(attr: str) -> dict[str, int]:
+            out: dict[str, int] = {}
+            for m in self.episodes:
+                out[getattr(m, attr)] = out.get(getattr(m, attr), 0) + 1
+            return out
+
+        known = [m.success for m in self.episodes if m.success is not None]
+        return {
+            "path": str(self.root),
+            "env_id": self.info.env_id,
+            "episodes": len(self.episodes),
+            "steps": self.num_steps,
+            "mean_length": self.num_steps / max(1, len(self.episodes)),
+            "sources": count("source"),
+            "interfaces": count("interface"),
+            "success_rate": (sum(known) / len(known)) if known else None,
+            "observation": self.info.obs.to_json(),
+            "action": self.info.action.to_json(),
+            "problems": list(self.problems),
+        }

@@ -1,0 +1,156 @@
+"""Dataset schema: features, episode metadata, and the vocabularies of sources and interfaces.
+
+A dataset directory looks like (close to LeRobot's per-episode layout)::
+
+    DIR/
+      meta/info.json          format version, fps, env id, feature schema
+      meta/episodes.jsonl     one JSON line per committed episode
+      data/episode_000000.parquet
+      data/episode_000001.parquet
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ilkit.errors import IlkitError
+
+FORMAT_VERSION = 1
+
+# Named keys used in datasets and batches.
+OBS = "observation.state"
+ACTION = "action"
+ACTION_IS_PAD = "action_is_pad"
+REWARD = "reward"
+TERMINATED = "terminated"
+TRUNCATED = "truncated"
+TIMESTAMP = "timestamp"
+FRAME_INDEX = "frame_index"
+
+SOURCES = ("expert", "human", "policy", "intervention", "logged")
+INTERFACES = ("scripted", "keyboard", "mouse", "gamepad", "kinesthetic", "puppet", "logged")
+
+_DTYPES = ("float32", "float64", "int64", "int32", "uint8", "bool")
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One per-step array column: dtype, shape of one step, and for discrete actions the number of choices."""
+
+    dtype: str
+    shape: tuple[int, ...]
+    choices: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.dtype not in _DTYPES:
+            raise IlkitError(f"feature dtype {self.dtype!r} is not one of {', '.join(_DTYPES)}")
+        object.__setattr__(self, "shape", tuple(int(s) for s in self.shape))
+        if self.choices is not None and (self.choices < 2 or not self.dtype.startswith("int")):
+            raise IlkitError(f"a discrete feature needs an integer dtype and choices >= 2, got {self.dtype}, {self.choices}")
+
+    @property
+    def discrete(self) -> bool:
+        return self.choices is not None
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape)) if self.shape else 1
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"dtype": self.dtype, "shape": list(self.shape)}
+        if self.choices is not None:
+            out["choices"] = self.choices
+        return out
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "Feature":
+        return cls(dtype=d["dtype"], shape=tuple(d["shape"]), choices=d.get("choices"))
+
+
+@dataclass
+class DatasetInfo:
+    """Contents of meta/info.json."""
+
+    env_id: str
+    fps: float
+    features: dict[str, Feature]
+    format_version: int = FORMAT_VERSION
+    codebase: str = "ilkit"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def obs(self) -> Feature:
+        return self.features[OBS]
+
+    @property
+    def action(self) -> Feature:
+        return self.features[ACTION]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "codebase": self.codebase,
+            "format_version": self.format_version,
+            "env_id": self.env_id,
+            "fps": self.fps,
+            "features": {k: f.to_json() for k, f in self.features.items()},
+            "extra": self.extra,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any], where: str = "meta/info.json") -> "DatasetInfo":
+        try:
+            info = cls(
+                env_id=d["env_id"],
+                fps=float(d["fps"]),
+                features={k: Feature.from_json(v) for k, v in d["features"].items()},
+                format_version=int(d.get("format_version", FORMAT_VERSION)),
+                codebase=d.get("codebase", "ilkit"),
+                extra=d.get("extra", {}),
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise IlkitError(f"{where}: missing or malformed field {e}") from None
+        if info.format_version > FORMAT_VERSION:
+            raise IlkitError(f"{where}: format_version {info.format_version} is newer than this ilkit reads ({FORMAT_VERSION})")
+        for key in (OBS, ACTION):
+            if key not in info.features:
+                raise IlkitError(f"{where}: features must include {key!r}")
+        return info
+
+
+@dataclass
+class EpisodeMeta:
+    """One line of meta/episodes.jsonl."""
+
+    index: int
+    length: int
+    source: str = "expert"
+    interface: str = "scripted"
+    success: bool | None = None
+    seed: int | None = None
+    tags: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.source not in SOURCES:
+            raise IlkitError(f"episode source {self.source!r} is not one of {', '.join(SOURCES)}")
+        if self.interface not in INTERFACES:
+            raise IlkitError(f"episode interface {self.interface!r} is not one of {', '.join(INTERFACES)}")
+
+    def to_json_line(self) -> str:
+        return json.dumps(asdict(self), separators=(",", ":"), default=_json_default) + "\n"
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "EpisodeMeta":
+        known = {k: d[k] for k in ("index", "length", "source", "interface", "success", "seed", "tags") if k in d}
+        return cls(**known)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")

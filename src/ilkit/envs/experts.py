@@ -1,0 +1,71 @@
+"""Experts: one interface whether the expert is a script or a person at a teleop device.
+
+An expert is asked for an action at the state in front of it. Collection records its actions, DAgger
+asks it to relabel the learner's states, and a gate decides when it takes over. The interface is the
+same in all three, so a human device can stand wherever a script does.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class Expert(Protocol):
+    """``act(obs) -> action`` for one observation, plus metadata recorded in the dataset."""
+
+    name: str
+    kind: str  # "scripted" | "human"
+    interface: str  # dataset interface vocabulary: "scripted", "keyboard", "mouse", ...
+
+    def reset(self, *, seed: int | None = None) -> None: ...
+
+    def act(self, obs: np.ndarray) -> Any: ...
+
+
+class ForkExpert:
+    """Picks left or right at random per episode (about 50/50) and steers around the obstacle.
+
+    It decides late: it drives straight at the obstacle until ``DECIDE`` units before it, then swerves
+    at full steering. States before that point are the same for both sides, and the time left leaves
+    no room for a policy that hesitates (averages the two sides) for more than a step or two.
+    If the car is already clearly on the other side (a learner's state, as DAgger visits), the expert
+    follows that side instead of crossing the obstacle's path: its labels stay consistent with one mode.
+    """
+
+    name = "fork-scripted"
+    kind = "scripted"
+    interface = "scripted"
+    DECIDE = 1.45
+    MAX_HEADING = 1.2
+
+    def __init__(self, env: Any, noise: float = 0.05, clearance: float = 1.0) -> None:
+        base = env.unwrapped
+        self.bins: np.ndarray | None = getattr(base, "bins", None)
+        self.noise = noise
+        self.clearance = clearance
+        self.side = 1.0
+        self._rng = np.random.default_rng()
+
+    def reset(self, *, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+        self.side = float(self._rng.choice([-1.0, 1.0]))
+
+    def steering(self, obs: np.ndarray) -> float:
+        """The noiseless continuous steering command for one observation."""
+        x, y, heading, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
+        ox, oy = x + dx, y + dy
+        if dy > -0.5 and (x - ox) * self.side < -0.3:
+            self.side = -self.side  # already committed to the other side: follow it
+        swing = float(y >= oy - self.DECIDE) * np.clip((oy + 1.5 - y) / 1.0, 0.0, 1.0)
+        target = (ox + self.side * self.clearance) * swing
+        heading_wanted = np.clip(3.0 * (target - x), -self.MAX_HEADING, self.MAX_HEADING)
+        return float(np.clip(4.0 * (heading_wanted - heading), -1.0, 1.0))
+
+    def act(self, obs: np.ndarray) -> Any:
+        steer = float(np.clip(self.steering(obs) + self.noise * self._rng.standard_normal(), -1.0, 1.0))
+        if self.bins is not None:
+            return int(np.argmin(np.abs(self.bins - steer)))
+        return np.array([steer], np.float32)

@@ -1,0 +1,158 @@
+"""``ilkit/Fork-v0``: the canonical multimodal example.
+
+A car drives forward (+y) along a straight road toward a goal line. An obstacle sits in the middle of
+the road ahead. Passing left and passing right are both valid; driving straight (the average of the
+two) is a crash. A policy that regresses the mean of a bimodal expert fails here on purpose.
+
+    y = length   ======== goal ========
+                 |         .         |
+                 |        (O)        |     O: obstacle (radius 0.5)
+                 |         .         |
+    y = 0        |         ^         |     ^: car, heading 0 = straight ahead
+               x=-2        0        x=+2
+
+Observation (float32, 6): x, y, heading (rad), speed, obstacle x - car x, obstacle y - car y.
+Action: steering in [-1, 1] (angular velocity = steering * max_turn). ``ForkDiscrete-v0`` bins it.
+Episode ends on collision or leaving the road (failure), on crossing the goal line (success,
+``info["is_success"]``), or after ``max_steps`` (truncated).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+ROAD_HALF_WIDTH = 2.0
+LENGTH = 10.0
+OBSTACLE_RADIUS = 0.5
+CAR_RADIUS = 0.15
+SPEED = 1.0
+DT = 0.1
+MAX_TURN = 1.5  # rad/s at |steering| = 1
+MAX_STEPS = 200
+
+
+class ForkEnv(gym.Env):
+    """Continuous-steering fork road. ``perturb`` is the probability of one mid-episode disturbance."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(1 / DT)}
+
+    def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
+        if not 0.0 <= perturb <= 1.0:
+            raise ValueError(f"perturb must be a probability in [0, 1], got {perturb}")
+        self.render_mode = render_mode
+        self.perturb = float(perturb)
+        self.max_steps = int(max_steps)
+        high = np.array([ROAD_HALF_WIDTH + 1, LENGTH + 2, np.pi, 2 * SPEED, 2 * ROAD_HALF_WIDTH + 2, LENGTH + 2], np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self._state = np.zeros(3)  # x, y, heading
+        self._obstacle = np.zeros(2)
+        self._steps = 0
+        self._trail: list[tuple[float, float]] = []
+        self._passed_side: str | None = None
+        self._perturb_step = -1
+        self._perturbation: str | None = None
+
+    # ---- gymnasium API ------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        self._state = np.array([rng.uniform(-0.1, 0.1), 0.0, rng.uniform(-0.05, 0.05)])
+        self._obstacle = np.array([rng.uniform(-0.15, 0.15), rng.uniform(4.5, 5.5)])
+        self._steps = 0
+        self._trail = [(self._state[0], self._state[1])]
+        self._passed_side = None
+        self._perturbation = None
+        happens = rng.uniform() < self.perturb
+        # The disturbance hits while the car is committing to a side, where open-loop chunks hurt most.
+        self._perturb_step = int(rng.integers(15, 35)) if happens else -1
+        self._perturb_kind = "push" if rng.uniform() < 0.5 else "obstacle"
+        self._perturb_size = rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 0.7)
+        return self._obs(), self._info(False, False, False)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        steer = float(np.clip(self._steering(action), -1.0, 1.0))
+        x, y, th = self._state
+        th = th + steer * MAX_TURN * DT
+        th = (th + np.pi) % (2 * np.pi) - np.pi
+        x, y = x + SPEED * np.sin(th) * DT, y + SPEED * np.cos(th) * DT
+        prev_y = self._state[1]
+        self._state = np.array([x, y, th])
+        self._steps += 1
+        if self._steps == self._perturb_step:
+            self._apply_perturbation()
+            x, y, th = self._state
+        if self._passed_side is None and prev_y < self._obstacle[1] <= y:
+            self._passed_side = "left" if x < self._obstacle[0] else "right"
+        self._trail.append((x, y))
+        collision = bool(np.hypot(x - self._obstacle[0], y - self._obstacle[1]) < OBSTACLE_RADIUS + CAR_RADIUS)
+        off_road = bool(abs(x) > ROAD_HALF_WIDTH - CAR_RADIUS)
+        success = bool(y >= LENGTH and not collision and not off_road)
+        reward = (y - prev_y) / LENGTH + (1.0 if success else 0.0) - (1.0 if collision or off_road else 0.0)
+        terminated = collision or off_road or success
+        truncated = (not terminated) and self._steps >= self.max_steps
+        return self._obs(), float(reward), terminated, truncated, self._info(success, collision, off_road)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from ilkit.envs.render import draw_fork
+
+        return draw_fork(self._state, self._obstacle, self._trail, ROAD_HALF_WIDTH, LENGTH, OBSTACLE_RADIUS, CAR_RADIUS)
+
+    # ---- helpers ------------------------------------------------------------------------------------
+    def _steering(self, action: Any) -> float:
+        return float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+
+    def _apply_perturbation(self) -> None:
+        if self._perturb_kind == "push":
+            self._state[0] += self._perturb_size
+        else:
+            self._obstacle[0] += self._perturb_size
+        self._perturbation = self._perturb_kind
+
+    def _obs(self) -> np.ndarray:
+        x, y, th = self._state
+        obs = np.array([x, y, th, SPEED, self._obstacle[0] - x, self._obstacle[1] - y], np.float32)
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+
+    def _info(self, success: bool, collision: bool, off_road: bool) -> dict[str, Any]:
+        return {
+            "is_success": success,
+            "collision": collision,
+            "off_road": off_road,
+            "passed_side": self._passed_side,
+            "perturbation": self._perturbation,
+        }
+
+    # Exposed for experts, gates and plots (never part of the observation contract).
+    @property
+    def obstacle(self) -> np.ndarray:
+        return self._obstacle.copy()
+
+    @property
+    def trail(self) -> np.ndarray:
+        return np.array(self._trail)
+
+
+class ForkDiscreteEnv(ForkEnv):
+    """Fork with steering in ``n_bins`` evenly spaced values from -1 to 1 (``Discrete(n_bins)``)."""
+
+    def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS, n_bins: int = 5) -> None:
+        super().__init__(render_mode=render_mode, perturb=perturb, max_steps=max_steps)
+        if n_bins < 2:
+            raise ValueError(f"n_bins must be >= 2, got {n_bins}")
+        self.bins = np.linspace(-1.0, 1.0, n_bins)
+        self.action_space = spaces.Discrete(n_bins)
+
+    def _steering(self, action: Any) -> float:
+        a = int(np.asarray(action).reshape(-1)[0])
+        if not 0 <= a < len(self.bins):
+            raise ValueError(f"action {a} outside Discrete({len(self.bins)})")
+        return float(self.bins[a])

@@ -1,0 +1,93 @@
+"""ENV names used by every command, mapped to Gymnasium constructors and their scripted experts.
+
+Fixed names live in ``ENVS``; families such as ``metaworld/<task>`` register a prefix in ``PREFIXES``.
+Any other registered Gymnasium id also works (without an expert).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import gymnasium as gym
+
+from ilkit.errors import IlkitError
+
+ExpertFactory = Callable[[gym.Env], Any]
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """How to build one named env and (if it has one) its scripted expert."""
+
+    name: str
+    make: Callable[..., gym.Env]
+    expert: ExpertFactory | None = None
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    success_key: str = "is_success"
+
+
+def _gym_maker(gym_id: str) -> Callable[..., gym.Env]:
+    return lambda **kw: gym.make(gym_id, **kw)
+
+
+def _fork_expert(env: gym.Env) -> Any:
+    from ilkit.envs.experts import ForkExpert
+
+    return ForkExpert(env)
+
+
+ENVS: dict[str, EnvSpec] = {
+    "fork": EnvSpec("fork", _gym_maker("ilkit/Fork-v0"), _fork_expert),
+    "fork-discrete": EnvSpec("fork-discrete", _gym_maker("ilkit/ForkDiscrete-v0"), _fork_expert),
+}
+# prefix -> function(rest_of_name) -> EnvSpec, e.g. "metaworld/" -> spec for "push-v3"
+PREFIXES: dict[str, Callable[[str], EnvSpec]] = {}
+
+
+def env_spec(name: str) -> EnvSpec:
+    """Resolves an ENV name; unknown names are a one-line error listing what exists."""
+    if name in ENVS:
+        return ENVS[name]
+    for prefix, resolve in PREFIXES.items():
+        if name.startswith(prefix):
+            return resolve(name[len(prefix):])
+    if name in gym.registry:
+        return EnvSpec(name, _gym_maker(name))
+    known = ", ".join(sorted(ENVS) + [p + "<task>" for p in PREFIXES])
+    raise IlkitError(f"unknown env {name!r}: use one of {known}, or a registered Gymnasium id")
+
+
+def make_env(name: str, *, render_mode: str | None = None, **kwargs: Any) -> gym.Env:
+    """Builds env ``name``; ``kwargs`` override the spec's defaults (e.g. ``perturb=0.5`` for fork)."""
+    spec = env_spec(name)
+    try:
+        return spec.make(render_mode=render_mode, **{**spec.kwargs, **kwargs})
+    except TypeError as e:
+        raise IlkitError(f"env {name!r}: bad --env-kwargs ({e})") from None
+
+
+def make_expert(name: str, env: gym.Env, kind: str = "scripted") -> Any:
+    """The expert of env ``name`` bound to ``env``; only ``scripted`` exists until teleop lands."""
+    if kind != "scripted":
+        raise IlkitError(f"expert {kind!r} is not available: use --expert scripted")
+    spec = env_spec(name)
+    if spec.expert is None:
+        raise IlkitError(f"env {name!r} has no scripted expert")
+    return spec.expert(env)
+
+
+def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
+    """Parses ``key=value`` pairs; values are read as JSON when possible (numbers, booleans), else strings."""
+    import json
+
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise IlkitError(f"--env-kwargs {item!r}: expected key=value")
+        key, value = item.split("=", 1)
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out

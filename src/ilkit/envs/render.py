@@ -1,0 +1,41 @@
+"""Small numpy rasterizer for the built-in 2-D envs (no display, no pygame needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+PX = 40  # pixels per world unit
+MARGIN = 0.5
+
+
+def draw_fork(state: np.ndarray, obstacle: np.ndarray, trail: list[tuple[float, float]],
+              half_width: float, length: float, obstacle_r: float, car_r: float) -> np.ndarray:
+    """Returns an (H, W, 3) uint8 top-down picture: road, goal line, obstacle, trail and car."""
+    w = int((2 * half_width + 2 * MARGIN) * PX)
+    h = int((length + 2 * MARGIN) * PX)
+    img = np.empty((h, w, 3), np.uint8)
+    img[:] = (70, 140, 70)  # grass
+    cols = np.arange(w)
+    xs = cols / PX - half_width - MARGIN
+    img[:, np.abs(xs) <= half_width] = (90, 90, 95)  # road
+
+    def to_px(x: float, y: float) -> tuple[int, int]:
+        return int(round((length + MARGIN - y) * PX)), int(round((x + half_width + MARGIN) * PX))
+
+    gr, _ = to_px(0, length)
+    img[max(gr - 2, 0):gr + 2, np.abs(xs) <= half_width] = (240, 240, 240)
+    _disc(img, *to_px(*obstacle), obstacle_r * PX, (200, 50, 50))
+    for x, y in trail:
+        r, c = to_px(x, y)
+        if 0 <= r < h and 0 <= c < w:
+            img[max(r - 1, 0):r + 1, max(c - 1, 0):c + 1] = (250, 220, 90)
+    _disc(img, *to_px(state[0], state[1]), car_r * PX, (60, 120, 230))
+    hr, hc = to_px(state[0] + 0.3 * np.sin(state[2]), state[1] + 0.3 * np.cos(state[2]))
+    _disc(img, hr, hc, 2, (255, 255, 255))
+    return img
+
+
+def _disc(img: np.ndarray, r: int, c: int, radius: float, color: tuple[int, int, int]) -> None:
+    h, w, _ = img.shape
+    rr, cc = np.ogrid[:h, :w]
+    img[(rr - r) ** 2 + (cc - c) ** 2 <= radius**2] = color

@@ -1,0 +1,105 @@
+"""Seeded evaluation of a policy or an expert: success, return, length, and env-specific rates."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ilkit.envs.registry import make_env, make_expert
+from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
+from ilkit.policies.checkpoint import check_env_compatible
+
+
+@dataclass
+class EvalReport:
+    """What ``ilkit eval --json`` prints (its last line)."""
+
+    env: str
+    agent: str
+    episodes: int
+    success_rate: float
+    mean_return: float
+    mean_length: float
+    std_return: float
+    seed: int
+    collision_rate: float | None = None
+    left_fraction: float | None = None
+    right_fraction: float | None = None
+    execute: str | None = None
+    queries_per_episode: float | None = None
+    ms_per_step: float | None = None
+    wall_seconds: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        extra = d.pop("extra")
+        return {**d, **extra}
+
+
+def summarize(results: list[EpisodeResult], env: str, agent: str, seed: int) -> EvalReport:
+    """Aggregates episodes; fork-style infos add collision and left/right rates."""
+    returns = np.array([r.total_return for r in results])
+    succ = [r for r in results if r.success]
+    report = EvalReport(
+        env=env, agent=agent, episodes=len(results),
+        success_rate=float(np.mean([r.success for r in results])),
+        mean_return=float(returns.mean()), std_return=float(returns.std()),
+        mean_length=float(np.mean([r.length for r in results])), seed=seed,
+    )
+    if all("collision" in r.info for r in results):
+        report.collision_rate = float(np.mean([bool(r.info["collision"]) for r in results]))
+    if all("passed_side" in r.info for r in results):
+        sides = [r.info["passed_side"] for r in succ]
+        report.left_fraction = sides.count("left") / len(sides) if sides else 0.0
+        report.right_fraction = sides.count("right") / len(sides) if sides else 0.0
+    return report
+
+
+def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: str | None = None,
+                    num_envs: int = 16, render_episodes: int = 0, env_kwargs: dict[str, Any] | None = None,
+                    ) -> tuple[EvalReport, list[EpisodeResult]]:
+    """Runs ``episodes`` seeded episodes (seeds seed..seed+N-1) of ``policy``."""
+    env_kwargs = env_kwargs or {}
+    render_mode = "rgb_array" if render_episodes else None
+    probe = make_env(env, **env_kwargs)
+    check_env_compatible(policy, probe, f"policy on env {env!r}")
+    probe.close()
+    agents: list[PolicyAgent] = []
+
+    def make_agent(envs: list[gym.Env]) -> PolicyAgent:
+        agents.append(PolicyAgent(policy, len(envs), execute=execute, seed=seed))
+        return agents[0]
+
+    start = time.perf_counter()
+    results = run_episodes(lambda: make_env(env, render_mode=render_mode, **env_kwargs), make_agent,
+                           list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes)
+    report = summarize(results, env, f"policy:{policy.config.head}", seed)
+    ctrl = agents[0].controller
+    report.wall_seconds = time.perf_counter() - start
+    report.execute = ctrl.execute
+    total_steps = sum(r.length for r in results)
+    report.queries_per_episode = ctrl.total_queries / max(1, len(results))
+    report.ms_per_step = 1000 * ctrl.query_seconds / max(1, total_steps)
+    return report, results
+
+
+def evaluate_expert(env: str, episodes: int, *, seed: int = 0, expert: str = "scripted", num_envs: int = 16,
+                    render_episodes: int = 0, env_kwargs: dict[str, Any] | None = None) -> tuple[EvalReport, list[EpisodeResult]]:
+    """The same report for the env's expert on the same seeds."""
+    env_kwargs = env_kwargs or {}
+    render_mode = "rgb_array" if render_episodes else None
+
+    def make_agent(envs: list[gym.Env]) -> ExpertAgent:
+        return ExpertAgent([make_expert(env, e, expert) for e in envs], envs[0].action_space)
+
+    start = time.perf_counter()
+    results = run_episodes(lambda: make_env(env, render_mode=render_mode, **env_kwargs), make_agent,
+                           list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes)
+    report = summarize(results, env, f"expert:{expert}", seed)
+    report.wall_seconds = time.perf_counter() - start
+    return report, results

@@ -1,0 +1,8 @@
+"""Policies: backbones, heads and the policy contract."""
+
+from ilkit.policies.checkpoint import load_policy, save_policy
+from ilkit.policies.config import PolicyConfig
+from ilkit.policies.policy import Policy, build_policy
+from ilkit.policies.registry import HEADS
+
+__all__ = ["HEADS", "Policy", "PolicyConfig", "build_policy", "load_policy", "save_policy"]

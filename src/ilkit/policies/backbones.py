@@ -1,0 +1,47 @@
+"""Shared observation encoders. Heads receive a built backbone; they never build their own."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class ResidualBlock(nn.Module):
+    """Pre-norm residual MLP block: x + W2 act(W1 LN(x)), optionally FiLM-modulated by a condition."""
+
+    def __init__(self, dim: int, cond_dim: int | None = None, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.norm = nn.LayerNorm(dim)
+        self.fc1 = nn.Linear(dim, 2 * dim)
+        self.fc2 = nn.Linear(2 * dim, dim)
+        self.drop = nn.Dropout(dropout)
+        # FiLM: per-block scale and shift from the condition (observation features + time embedding).
+        self.film = nn.Linear(cond_dim, 2 * dim) if cond_dim else None
+        if self.film is not None:
+            nn.init.zeros_(self.film.weight)
+            nn.init.zeros_(self.film.bias)
+
+    def forward(self, x: torch.Tensor, cond: torch.Tensor | None = None) -> torch.Tensor:
+        h = self.norm(x)
+        if self.film is not None:
+            assert cond is not None, "a FiLM block needs its condition"
+            scale, shift = self.film(cond).chunk(2, dim=-1)
+            h = h * (1 + scale) + shift
+        return x + self.fc2(self.drop(nn.functional.gelu(self.fc1(h))))
+
+
+class MLPBackbone(nn.Module):
+    """Flattens the observation history (B, n_obs, *obs_shape) and encodes it to features (B, hidden)."""
+
+    def __init__(self, in_dim: int, hidden: int = 256, depth: int = 3, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.out_dim = hidden
+        self.inp = nn.Linear(in_dim, hidden)
+        self.blocks = nn.ModuleList(ResidualBlock(hidden, dropout=dropout) for _ in range(depth))
+        self.norm = nn.LayerNorm(hidden)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = self.inp(obs.flatten(1))  # (B, hidden)
+        for block in self.blocks:
+            x = block(x)
+        return self.norm(x)

@@ -1,0 +1,85 @@
+"""Checkpoints: ``model.safetensors`` (weights) + ``config.json`` (policy config, normalizer, schema, version).
+
+Loading never unpickles anything.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from safetensors.torch import load_file, save_file
+
+import ilkit
+from ilkit.data.normalizer import Normalizer
+from ilkit.errors import IlkitError
+from ilkit.policies.config import PolicyConfig
+from ilkit.policies.policy import Policy, build_policy
+
+WEIGHTS = "model.safetensors"
+CONFIG = "config.json"
+
+
+def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | None = None) -> Path:
+    """Writes the checkpoint files into ``run_dir`` (atomically per file)."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    state = {k: v.detach().contiguous().cpu() for k, v in policy.state_dict().items()}
+    save_file(state, str(run_dir / f".{WEIGHTS}.tmp"))
+    os.replace(run_dir / f".{WEIGHTS}.tmp", run_dir / WEIGHTS)
+    config = {
+        "ilkit_version": ilkit.__version__,
+        "policy": policy.config.to_json(),
+        "normalizer": policy.normalizer.to_json(),
+        **(extra or {}),
+    }
+    (run_dir / f".{CONFIG}.tmp").write_text(json.dumps(config, indent=2) + "\n")
+    os.replace(run_dir / f".{CONFIG}.tmp", run_dir / CONFIG)
+    return run_dir
+
+
+def read_config(run_dir: str | Path) -> dict[str, Any]:
+    path = Path(run_dir) / CONFIG
+    if not path.is_file():
+        raise IlkitError(f"run {run_dir}: missing {CONFIG} (not an ilkit checkpoint?)")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise IlkitError(f"run {run_dir}: {CONFIG} is not valid JSON ({e.msg} at line {e.lineno})") from None
+
+
+def load_policy(run_dir: str | Path) -> Policy:
+    """Rebuilds the policy from config.json and loads its weights from model.safetensors."""
+    run_dir = Path(run_dir)
+    cfg = read_config(run_dir)
+    for key in ("policy", "normalizer"):
+        if key not in cfg:
+            raise IlkitError(f"run {run_dir}: {CONFIG} has no {key!r} section")
+    policy = build_policy(PolicyConfig.from_json(cfg["policy"]), Normalizer.from_json(cfg["normalizer"]))
+    if not (run_dir / WEIGHTS).is_file():
+        raise IlkitError(f"run {run_dir}: missing {WEIGHTS}")
+    try:
+        state = load_file(str(run_dir / WEIGHTS))
+        policy.load_state_dict(state)
+    except (RuntimeError, OSError) as e:
+        raise IlkitError(f"run {run_dir}: {WEIGHTS} does not match config.json ({str(e).splitlines()[0]})") from None
+    policy.eval()
+    return policy
+
+
+def check_env_compatible(policy: Policy, env: gym.Env, where: str) -> None:
+    """One-line error when the checkpoint's observation/action schema does not match the env."""
+    cfg = policy.config
+    obs_shape = tuple(env.observation_space.shape or ())
+    if obs_shape != cfg.obs_shape:
+        raise IlkitError(f"{where}: policy expects observations of shape {cfg.obs_shape} but the env gives {obs_shape}")
+    space = env.action_space
+    if isinstance(space, gym.spaces.Discrete):
+        if cfg.action_choices != int(space.n):
+            raise IlkitError(f"{where}: policy has {cfg.action_choices or 'continuous'} actions but the env has Discrete({space.n})")
+    elif cfg.discrete or int(np.prod(space.shape)) != cfg.action_dim:
+        raise IlkitError(f"{where}: policy has action_dim {cfg.action_dim}{' (discrete)' if cfg.discrete else ''} but the env's action space is {space}")

@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+import torch
+
+from ilkit.algos import TrainConfig, train_on_dataset
+from ilkit.algos.bc import lr_factor
+from ilkit.errors import IlkitError
+from ilkit.policies import load_policy
+
+
+def test_loss_decreases_and_metrics_are_logged(fork_dataset, tmp_path):
+    _, res = train_on_dataset(fork_dataset, "mse", TrainConfig(steps=150, batch_size=64, progress=False, log_every=10),
+                              tmp_path / "run", hidden=64, depth=1)
+    assert np.mean(res.losses[-20:]) < 0.5 * np.mean(res.losses[:5])
+    lines = (tmp_path / "run" / "metrics.csv").read_text().splitlines()
+    assert lines[0].startswith("step,loss,lr,samples_per_s") and len(lines) == 1 + 16
+
+
+def test_checkpoint_round_trip_gives_identical_actions(fork_dataset, tmp_path):
+    policy, _ = train_on_dataset(fork_dataset, "mse", TrainConfig(steps=20, batch_size=32, progress=False, ema=0.9),
+                                 tmp_path / "run", chunk=3, n_obs=2, hidden=32, depth=1)
+    again = load_policy(tmp_path / "run")
+    obs = torch.randn(5, 2, 6)
+    assert torch.equal(policy.predict_action_chunk(obs), again.predict_action_chunk(obs))
+    assert again.config == policy.config
+    assert again.normalizer.to_json() == policy.normalizer.to_json()
+
+
+def test_training_is_seeded(fork_dataset):
+    cfg = TrainConfig(steps=10, batch_size=16, progress=False, seed=3)
+    a, _ = train_on_dataset(fork_dataset, "mse", cfg, hidden=16, depth=1)
+    b, _ = train_on_dataset(fork_dataset, "mse", cfg, hidden=16, depth=1)
+    obs = torch.randn(4, 1, 6)
+    assert torch.equal(a.predict_action_chunk(obs), b.predict_action_chunk(obs))
+
+
+def test_schedule_warms_up_then_decays():
+    assert lr_factor(0, 10, 100) == pytest.approx(0.1)
+    assert lr_factor(9, 10, 100) == pytest.approx(1.0)
+    assert lr_factor(55, 10, 100) == pytest.approx(0.5)
+    assert lr_factor(100, 10, 100) == pytest.approx(0.0)
+
+
+def test_bad_config_and_mismatched_checkpoint(fork_dataset, tmp_path):
+    with pytest.raises(IlkitError, match="ema must be in"):
+        TrainConfig(ema=1.5)
+    with pytest.raises(IlkitError, match="unknown policy 'nope'"):
+        train_on_dataset(fork_dataset, "nope", TrainConfig(steps=1, progress=False))
+    train_on_dataset(fork_dataset, "mse", TrainConfig(steps=1, progress=False), tmp_path / "r", hidden=8, depth=1)
+    import json
+
+    cfg = json.loads((tmp_path / "r" / "config.json").read_text())
+    cfg["policy"]["hidden"] = 9
+    (tmp_path / "r" / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(IlkitError, match="does not match config.json"):
+        load_policy(tmp_path / "r")

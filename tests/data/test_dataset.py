@@ -1,0 +1,185 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from ilkit.data import ACTION, OBS, Dataset, DatasetInfo, Feature
+from ilkit.errors import IlkitError
+
+
+def make_info(discrete: bool = False) -> DatasetInfo:
+    action = Feature("int64", (1,), choices=3) if discrete else Feature("float32", (2,))
+    return DatasetInfo(env_id="toy", fps=10, features={OBS: Feature("float32", (3,)), ACTION: action})
+
+
+def episode(n: int, seed: int = 0, discrete: bool = False):
+    rng = np.random.default_rng(seed)
+    obs = rng.normal(size=(n, 3)).astype(np.float32)
+    act = rng.integers(0, 3, size=(n, 1)) if discrete else rng.normal(size=(n, 2)).astype(np.float32)
+    return obs, act
+
+
+def test_round_trip(tmp_path):
+    ds = Dataset.create(tmp_path / "d", make_info())
+    written = [episode(n, seed=n) for n in (5, 7, 3)]
+    for i, (o, a) in enumerate(written):
+        ds.add_episode(o, a, reward=np.arange(len(a), dtype=np.float32), source="human", interface="keyboard",
+                       success=i % 2 == 0, seed=i, tags={"note": "x"})
+    again = Dataset(tmp_path / "d")
+    assert len(again) == 3 and again.num_steps == 15 and again.problems == []
+    for i, (o, a) in enumerate(written):
+        ep = again.load_episode(i)
+        np.testing.assert_array_equal(ep.obs, o)
+        np.testing.assert_array_equal(ep.action, a)
+        np.testing.assert_array_equal(ep.reward, np.arange(len(a)))
+        assert ep.meta.source == "human" and ep.meta.interface == "keyboard" and ep.meta.seed == i
+        assert ep.meta.success == (i % 2 == 0) and ep.meta.tags == {"note": "x"}
+    steps = again.load_steps()
+    assert steps.obs.shape == (15, 3) and list(steps.starts) == [0, 5, 12] and list(steps.ends) == [4, 11, 14]
+    summary = again.summary()
+    assert summary["sources"] == {"human": 3} and summary["interfaces"] == {"keyboard": 3}
+    assert summary["success_rate"] == pytest.approx(2 / 3)
+
+
+def test_parquet_is_readable_by_plain_pyarrow(tmp_path):
+    import pyarrow.parquet as pq
+
+    ds = Dataset.create(tmp_path / "d", make_info())
+    o, a = episode(4)
+    ds.add_episode(o, a)
+    table = pq.read_table(tmp_path / "d" / "data" / "episode_000000.parquet")
+    for col in (OBS, ACTION, "reward", "terminated", "truncated", "timestamp", "frame_index"):
+        assert col in table.column_names
+    assert table.column("frame_index").to_pylist() == [0, 1, 2, 3]
+    assert table.column("timestamp").to_pylist() == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    info = json.loads((tmp_path / "d" / "meta" / "info.json").read_text())
+    assert info["features"][ACTION] == {"dtype": "float32", "shape": [2]}
+
+
+@pytest.mark.parametrize(
+    "mutate, message",
+    [
+        (lambda o, a: (o, a.astype(np.float32) * np.nan), "NaN or inf"),
+        (lambda o, a: (o[:, :2], a), "shape"),
+        (lambda o, a: (o[:0], a[:0]), "empty episode"),
+        (lambda o, a: (o, (a > 0).astype(np.int64)), "dtype"),
+    ],
+)
+def test_write_validation(tmp_path, mutate, message):
+    ds = Dataset.create(tmp_path / "d", make_info())
+    o, a = mutate(*episode(5))
+    with pytest.raises(IlkitError, match=message) as err:
+        ds.add_episode(o, a)
+    assert "episode 0" in str(err.value) and "\n" not in str(err.value)
+    assert len(Dataset(tmp_path / "d")) == 0
+
+
+def test_discrete_action_out_of_range(tmp_path):
+    ds = Dataset.create(tmp_path / "d", make_info(discrete=True))
+    o, a = episode(5, discrete=True)
+    ds.add_episode(o, a)
+    a[2] = 3
+    with pytest.raises(IlkitError, match=r"episode 1: action has value 3 outside 0..2"):
+        ds.add_episode(o, a)
+
+
+def test_load_validation_names_episode_and_field(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    ds = Dataset.create(tmp_path / "d", make_info())
+    o, a = episode(5)
+    ds.add_episode(o, a)
+    path = tmp_path / "d" / "data" / "episode_000000.parquet"
+    table = pq.read_table(path)
+    bad = np.asarray(table.column(OBS).combine_chunks().flatten()).copy()
+    bad[4] = np.inf
+    table = table.set_column(table.column_names.index(OBS), OBS, pa.FixedSizeListArray.from_arrays(pa.array(bad), 3))
+    pq.write_table(table, path)
+    with pytest.raises(IlkitError, match=r"episode 0: observation.state has NaN or inf at step 1"):
+        Dataset(tmp_path / "d").load_episode(0)
+
+
+def test_leftovers_of_a_crash_are_reported_and_ignored(tmp_path):
+    ds = Dataset.create(tmp_path / "d", make_info())
+    for i in range(2):
+        ds.add_episode(*episode(4, seed=i))
+    root = tmp_path / "d"
+    # what a kill leaves behind: a half-written temp file, an uncommitted episode, a cut jsonl line
+    (root / "data" / ".episode_000003.parquet.tmp").write_bytes(b"PAR1 half")
+    (root / "data" / "episode_000002.parquet").write_bytes((root / "data" / "episode_000001.parquet").read_bytes())
+    with open(root / "meta" / "episodes.jsonl", "ab") as f:
+        f.write(b'{"index":2,"length":4,"sou')
+    again = Dataset(root)
+    assert len(again) == 2
+    assert len(again.problems) == 3
+    assert any("truncated last line" in p for p in again.problems)
+    assert any(".episode_000003.parquet.tmp" in p for p in again.problems)
+    assert any("episode_000002.parquet" in p and "not committed" in p for p in again.problems)
+    # appending repairs the cut line and continues with index 2
+    again.add_episode(*episode(6, seed=9))
+    final = Dataset(root)
+    assert len(final) == 3 and final.episodes[2].length == 6
+    assert not any("truncated" in p for p in final.problems)
+    np.testing.assert_array_equal(final.load_episode(2).obs, episode(6, seed=9)[0])
+
+
+def test_corrupt_middle_line_is_an_error(tmp_path):
+    ds = Dataset.create(tmp_path / "d", make_info())
+    for i in range(3):
+        ds.add_episode(*episode(4, seed=i))
+    path = tmp_path / "d" / "meta" / "episodes.jsonl"
+    lines = path.read_text().splitlines(keepends=True)
+    lines[1] = "garbage\n"
+    path.write_text("".join(lines))
+    with pytest.raises(IlkitError, match="line 2 is corrupt"):
+        Dataset(tmp_path / "d")
+
+
+def test_missing_directory_and_info(tmp_path):
+    with pytest.raises(IlkitError, match="no such directory"):
+        Dataset(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(IlkitError, match="missing meta/info.json"):
+        Dataset(tmp_path / "empty")
+
+
+WRITER = textwrap.dedent(
+    """
+    import sys, numpy as np
+    from ilkit.data import Dataset, DatasetInfo, Feature, OBS, ACTION
+    info = DatasetInfo(env_id="toy", fps=10, features={OBS: Feature("float32", (64,)), ACTION: Feature("float32", (8,))})
+    ds = Dataset.create(sys.argv[1], info)
+    i = 0
+    while True:
+        n = 2000
+        ds.add_episode(np.full((n, 64), i, np.float32), np.full((n, 8), i, np.float32), seed=i)
+        print(i, flush=True)
+        i += 1
+    """
+)
+
+
+def test_killed_writer_loses_at_most_the_episode_in_progress(tmp_path):
+    root = tmp_path / "d"
+    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(root)], stdout=subprocess.PIPE, text=True)
+    committed = -1
+    deadline = time.time() + 60
+    while committed < 3 and time.time() < deadline:
+        committed = int(proc.stdout.readline())
+    time.sleep(0.013)  # land somewhere inside the next write
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    ds = Dataset(root)
+    assert len(ds) >= committed + 1  # everything reported as committed is there
+    for i in range(len(ds)):
+        ep = ds.load_episode(i)
+        assert ep.meta.seed == i and np.all(ep.obs == i) and len(ep) == 2000
+    ds.add_episode(np.zeros((3, 64), np.float32), np.zeros((3, 8), np.float32))
+    assert len(Dataset(root)) == len(ds)

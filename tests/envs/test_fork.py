@@ -1,0 +1,61 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from ilkit.envs import make_env, make_expert
+from ilkit.errors import IlkitError
+from ilkit.eval import evaluate_expert
+
+
+@pytest.mark.parametrize("gym_id", ["ilkit/Fork-v0", "ilkit/ForkDiscrete-v0"])
+def test_check_env(gym_id):
+    check_env(gym.make(gym_id).unwrapped)
+
+
+@pytest.mark.parametrize("name", ["fork", "fork-discrete"])
+def test_expert_succeeds_and_splits_sides(name):
+    report, _ = evaluate_expert(name, 100, seed=123)
+    assert report.success_rate >= 0.98
+    assert 0.35 <= report.left_fraction <= 0.65 and report.left_fraction + report.right_fraction == pytest.approx(1)
+
+
+def test_seeding_is_reproducible():
+    env = make_env("fork")
+    a, _ = env.reset(seed=5)
+    b, _ = env.reset(seed=5)
+    c, _ = env.reset(seed=6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_driving_straight_hits_the_obstacle():
+    env = make_env("fork")
+    env.reset(seed=0)
+    for _ in range(200):
+        _, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+        if term or trunc:
+            break
+    assert term and info["collision"] and not info["is_success"] and r < 0
+
+
+def test_render_and_perturbation():
+    env = make_env("fork", render_mode="rgb_array", perturb=1.0)
+    env.reset(seed=1)
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    expert = make_expert("fork", env)
+    expert.reset(seed=0)
+    obs, _ = env.reset(seed=1)
+    seen = None
+    for _ in range(200):
+        obs, _, term, trunc, info = env.step(expert.act(obs))
+        seen = seen or info["perturbation"]
+        if term or trunc:
+            break
+    assert seen in ("push", "obstacle")
+
+
+def test_unknown_env_is_one_line():
+    with pytest.raises(IlkitError, match="unknown env 'nope'"):
+        make_env("nope")

@@ -1,0 +1,75 @@
+"""End-to-end smoke runs of every command through a subprocess, on tiny data."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+ILKIT = [sys.executable, "-m", "ilkit.cli"]
+
+
+def ilkit(*args: str, ok: bool = True) -> subprocess.CompletedProcess:
+    proc = subprocess.run([*ILKIT, *args], capture_output=True, text=True, timeout=600)
+    if ok:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def last_json(proc: subprocess.CompletedProcess) -> dict:
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_collect_info_train_eval(tmp_path):
+    data, run = tmp_path / "demos", tmp_path / "run"
+    out = last_json(ilkit("collect", "fork", "--expert", "scripted", "--episodes", "4", "--out", str(data), "--seed", "1", "--json"))
+    assert out["kept"] == 4
+    info = last_json(ilkit("info", str(data), "--json"))
+    assert info["episodes"] == 4 and info["sources"] == {"expert": 4} and info["interfaces"] == {"scripted": 4}
+    assert "episodes: 4" in ilkit("info", str(data)).stdout
+    tr = last_json(ilkit("train", str(data), "--policy", "mse", "--out", str(run), "--steps", "30", "--batch-size", "32",
+                         "--chunk", "2", "--seed", "0", "--hidden", "32", "--depth", "1", "--json"))
+    assert tr["steps"] == 30 and (run / "model.safetensors").is_file() and (run / "config.json").is_file()
+    video, plot = tmp_path / "ep.gif", tmp_path / "traj.png"
+    ev = last_json(ilkit("eval", str(run), "--episodes", "3", "--seed", "5", "--video", str(video), "--video-episodes", "1",
+                         "--plot", str(plot), "--json"))
+    for key in ("success_rate", "mean_return", "mean_length", "episodes", "collision_rate"):
+        assert key in ev
+    assert ev["episodes"] == 3 and video.stat().st_size > 0 and plot.stat().st_size > 0
+    ex = last_json(ilkit("eval", "--expert", "scripted", "--env", "fork", "--episodes", "3", "--seed", "5", "--json"))
+    assert ex["success_rate"] == 1.0 and ex["agent"] == "expert:scripted"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["info", "/nonexistent/x"], "no such directory"),
+        (["collect", "nope", "--out", "/tmp/x", "--episodes", "1"], "unknown env 'nope'"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r"], "no such directory"),
+        (["train", "/nonexistent/x", "--policy", "wat", "--out", "/tmp/r"], "unknown policy 'wat'"),
+        (["eval", "/nonexistent/run", "--episodes", "1"], "missing config.json"),
+        (["eval", "--expert", "scripted", "--episodes", "1"], "--expert needs --env"),
+        (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--execute", "bogus"], "--execute applies to policies"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(args, message):
+    proc = ilkit(*args, ok=False)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ilkit: error:") and message in lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def test_corrupt_dataset_is_one_line(tmp_path):
+    data = tmp_path / "d"
+    ilkit("collect", "fork", "--episodes", "2", "--out", str(data))
+    (data / "meta" / "info.json").write_text("{not json")
+    proc = ilkit("info", str(data), ok=False)
+    assert proc.returncode == 2 and "meta/info.json is not valid JSON" in proc.stderr
+
+
+def test_demo_runs_small(tmp_path):
+    out = last_json(ilkit("demo", "--out", str(tmp_path / "demo"), "--demos", "6", "--steps", "20", "--episodes", "4", "--json"))
+    agents = [r["agent"] for r in out["rows"]]
+    assert agents[0] == "expert" and "bc-mse" in agents
+    assert (tmp_path / "demo" / "rollouts.png").is_file()
