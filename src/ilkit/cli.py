@@ -181,6 +181,38 @@ def demo(
     _out({"demo": str(out), "rows": rows}, json_out, text)
 
 
+@bench_app.command("chunking")
+def bench_chunking(
+    envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
+    perturb: str = typer.Option("0,0.5", "--perturb", help="Comma-separated perturbation probabilities (envs with a perturb option)."),
+    chunks: str = typer.Option("1,4,8,16", "--chunks", help="Comma-separated chunk lengths k."),
+    executors: str = typer.Option("open-loop,receding:1,receding:k/2,ensemble:0.01,blend:k/2", "--executors",
+                                  help="Comma-separated executor specs; k/2 resolves per chunk length."),
+    policy: str = typer.Option("mse", "--policy", help="Head trained for every (env, k)."),
+    demos: int = typer.Option(100, "--demos", help="Expert demos per env."),
+    steps: int = typer.Option(2000, "--steps", help="Training steps per policy."),
+    episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per row."),
+    num_envs: int = typer.Option(16, "--num-envs", help="Envs stepped together."),
+    seed: int = typer.Option(0, "--seed"),
+    out: Path = typer.Option(Path("runs/bench-chunking"), "--out", help="Datasets, runs and chunking.png go here."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Chunk length x executor: success, queries, compute and smoothness, with and without perturbation."""
+    from ilkit.bench.chunking import ChunkingConfig, parse_list, render_text, run_chunking
+
+    cfg = ChunkingConfig(
+        envs=parse_list(envs, str, "--envs") if envs else (), perturb=parse_list(perturb, float, "--perturb"),
+        chunks=parse_list(chunks, int, "--chunks"), executors=parse_list(executors, str, "--executors"),
+        policy=policy, demos=demos, steps=steps, episodes=episodes, num_envs=num_envs, seed=seed, out=out)
+    if cfg.envs:
+        from ilkit.envs.registry import env_spec
+
+        for name in cfg.envs:
+            env_spec(name)  # unknown names fail now, not after the first env's training
+    rows, summary = run_chunking(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "chunking", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
 def main() -> None:
     """Console entry point: IlkitError and bad paths become one line on stderr and exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)

@@ -8,6 +8,7 @@ from collections import deque
 import numpy as np
 import torch
 
+from ilkit.errors import IlkitError
 from ilkit.execute.executors import Executor, make_executor
 
 
@@ -15,7 +16,8 @@ class Controller:
     """Turns a chunk policy into per-step actions for ``num_envs`` envs, batching the policy queries.
 
     The observation history keeps the last ``n_obs`` observations; right after a reset it is filled by
-    repeating the first observation (as the training windows pad the start of an episode).
+    repeating the first observation (as the training windows pad the start of an episode). Chunks from
+    ``policy.predict_action_chunk`` go only to the executors: this is the one road from chunks to actions.
     """
 
     def __init__(self, policy, num_envs: int = 1, execute: str | None = None, seed: int | None = None) -> None:
@@ -40,14 +42,20 @@ class Controller:
 
     def act(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         """obs (B, *obs_shape) for all envs -> actions (B, Da); rows not ``active`` are ignored (zeros)."""
+        cfg = self.policy.config
+        obs = np.asarray(obs)
+        if obs.ndim < 1 or obs.shape[1:] != tuple(cfg.obs_shape) or len(obs) > self.num_envs:
+            raise IlkitError(f"controller expected observations of shape (<= {self.num_envs}, "
+                             f"{', '.join(map(str, cfg.obs_shape))}) (num_envs, *obs_shape), got {obs.shape}")
         B = len(obs)
-        active = np.ones(B, dtype=bool) if active is None else active
+        active = np.ones(B, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         for i in np.flatnonzero(active):
             hist = self.histories[i]
+            o = np.array(obs[i], copy=True)  # a copy: envs may reuse their observation buffer
             if not hist:
-                hist.extend([obs[i]] * hist.maxlen)
+                hist.extend([o] * hist.maxlen)  # first step: pad by repeating it, as training windows do
             else:
-                hist.append(obs[i])
+                hist.append(o)
         ask = [i for i in np.flatnonzero(active) if self.executors[i].needs_query()]
         if ask:
             batch = torch.from_numpy(np.stack([np.stack(self.histories[i]) for i in ask])).float()  # (b, n_obs, *obs)
@@ -59,7 +67,6 @@ class Controller:
                 self.executors[i].push(chunk)
                 self.queries[i] += 1
                 self.total_queries += 1
-        cfg = self.policy.config
         out = np.zeros((B, cfg.action_dim), dtype=np.int64 if cfg.discrete else np.float32)
         for i in np.flatnonzero(active):
             out[i] = self.executors[i].pop()

@@ -107,7 +107,8 @@ def run_episodes(
 ) -> list[EpisodeResult]:
     """Runs one episode per seed, ``num_envs`` at a time in lockstep; returns them in seed order.
 
-    ``make_agent`` gets the env instances (experts bind to them). ``agent_seeds`` seed each episode's
+    ``make_agent`` gets the env instances (experts bind to them); it may return a bare policy, which is
+    then driven through ``PolicyAgent`` (its ``config.execute`` executor). ``agent_seeds`` seed each episode's
     agent state (an expert's random choices); default: the env seed + 10_000. Episodes with index <
     ``render_episodes`` keep their rendered frames. ``on_episode`` is called as each one finishes.
     """
@@ -115,6 +116,9 @@ def run_episodes(
     agent_seeds = list(agent_seeds) if agent_seeds is not None else [s + 10_000 for s in seeds]
     envs = [make_env() for _ in range(max(1, min(num_envs, n)))]
     agent = make_agent(envs)
+    if not hasattr(agent, "act") and hasattr(agent, "predict_action_chunk"):
+        # A bare policy: drive it through its executor rather than fail (or, worse, take chunk[0]).
+        agent = PolicyAgent(agent, len(envs))
     slot_episode = [-1] * len(envs)  # episode index running in each slot
     obs = [None] * len(envs)
     buffers: list[dict[str, list]] = [{} for _ in envs]

@@ -63,18 +63,20 @@ class Policy(nn.Module):
         return self.normalizer.unnormalize(ACTION, chunk)
 
     def select_action(self, obs: np.ndarray) -> np.ndarray:
-        """One observation in, one action out, through this policy's executor (``config.execute``).
+        """One observation (*obs_shape) in, one action (Da,) out, through the executor ``config.execute``.
 
-        Chunks never reach the env except through an executor, so ensembling cannot be skipped by accident.
+        Chunks never reach the env except through an executor, so ensembling cannot be skipped by
+        accident: an ensembling checkpoint ensembles here exactly as in ``ilkit eval``. Changing
+        ``config.execute`` starts a fresh executor (and history) at the next call.
         """
-        if self._controller is None:
-            from ilkit.execute.controller import Controller
+        from ilkit.execute.controller import Controller
 
+        if self._controller is None or self._controller.execute != self.config.execute:
             self._controller = Controller(self, num_envs=1, execute=self.config.execute)
         return self._controller.act(np.asarray(obs)[None])[0]
 
     def reset(self) -> None:
-        """Clears the executor queue and observation history of ``select_action``."""
+        """Clears the executor queue and observation history of ``select_action`` (call between episodes)."""
         if self._controller is not None:
             self._controller.reset()
 

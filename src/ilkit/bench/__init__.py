@@ -1,0 +1,1 @@
+"""Benchmarks behind ``ilkit bench``: one module per benchmark."""

@@ -1,0 +1,221 @@
+"""``ilkit bench chunking``: chunk length x executor, with and without mid-episode perturbations.
+
+For every env: collect expert demos once (unperturbed), train one policy per chunk length k, then
+evaluate each policy under every executor, on the same seeded episodes, with each perturbation level
+the env supports (fork: ``perturb``, a lateral push or a moved obstacle at a random step 15-35).
+Rows report success, policy queries per episode, policy compute per env step (ms, queries batched over
+the envs stepped together) and smoothness = mean |a_t - a_{t-1}| within episodes.
+
+Executors written with ``k/2`` (``receding:k/2``, ``blend:k/2``) resolve per chunk length.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ilkit.errors import IlkitError
+
+DEFAULT_POLICY = "mse"  # switch to an expressive head (one word) once the heads branch lands
+DEFAULT_CHUNKS = (1, 4, 8, 16)
+DEFAULT_EXECUTORS = ("open-loop", "receding:1", "receding:k/2", "ensemble:0.01", "blend:k/2")
+DEFAULT_PERTURB = (0.0, 0.5)
+OPTIONAL_ENVS = ("metaworld/reach-v3",)  # included by default only where the name resolves
+COLUMNS = ["env", "perturb", "chunk", "executor", "success_rate", "queries_per_episode", "ms_per_step", "smoothness"]
+
+
+@dataclass
+class ChunkingConfig:
+    """What ``ilkit bench chunking`` runs; every field is a CLI option."""
+
+    envs: tuple[str, ...] = ()
+    """ENV names; empty = fork plus each of OPTIONAL_ENVS that resolves (with a scripted expert)."""
+    perturb: tuple[float, ...] = DEFAULT_PERTURB
+    """Perturbation probabilities, applied to envs that take a ``perturb`` option (others run at 0)."""
+    chunks: tuple[int, ...] = DEFAULT_CHUNKS
+    """Chunk lengths k; one policy is trained per (env, k)."""
+    executors: tuple[str, ...] = DEFAULT_EXECUTORS
+    """Executor specs; ``k/2`` resolves per chunk length."""
+    policy: str = DEFAULT_POLICY
+    """Head name in the registry."""
+    demos: int = 100
+    """Expert demos per env."""
+    steps: int = 2000
+    """Training steps per policy."""
+    episodes: int = 50
+    """Evaluation episodes per (env, perturb, k, executor)."""
+    num_envs: int = 16
+    """Envs stepped together (policy queries are batched over them)."""
+    seed: int = 0
+    """Seeds demos, training and evaluation."""
+    out: Path = Path("runs/bench-chunking")
+    """Where datasets, runs and the figure go."""
+
+    def __post_init__(self) -> None:
+        from ilkit.execute.executors import make_executor
+        from ilkit.policies.registry import HEADS
+
+        if self.policy not in HEADS:
+            raise IlkitError(f"--policy {self.policy!r} is not a head: use one of {', '.join(HEADS)}")
+        for name, v in (("demos", self.demos), ("steps", self.steps), ("episodes", self.episodes), ("num-envs", self.num_envs)):
+            if v < 1:
+                raise IlkitError(f"--{name} must be >= 1, got {v}")
+        if not self.chunks or any(k < 1 for k in self.chunks):
+            raise IlkitError(f"--chunks must be integers >= 1, got {list(self.chunks)}")
+        if any(not 0.0 <= p <= 1.0 for p in self.perturb):
+            raise IlkitError(f"--perturb values are probabilities in [0, 1], got {list(self.perturb)}")
+        for spec in self.executors:
+            for k in self.chunks:
+                make_executor(spec, k)  # validate every (spec, k) before spending minutes training
+
+
+def default_envs() -> tuple[str, ...]:
+    """fork, plus each optional env whose name resolves to an env with a scripted expert."""
+    from ilkit.envs.registry import env_spec
+
+    names = ["fork"]
+    for name in OPTIONAL_ENVS:
+        try:
+            if env_spec(name).expert is not None:
+                names.append(name)
+        except IlkitError:
+            pass  # adapter not installed / not merged yet
+    return tuple(names)
+
+
+def perturb_levels(env: str, levels: Sequence[float]) -> list[float]:
+    """The requested levels if ``env`` takes a ``perturb`` option, else only 0."""
+    from ilkit.envs.registry import make_env
+
+    nonzero = [p for p in levels if p > 0]
+    if nonzero:
+        try:
+            make_env(env, perturb=nonzero[0]).close()
+        except (IlkitError, TypeError, ValueError):
+            return [0.0]
+    return sorted(set(levels))
+
+
+def smoothness(actions: Sequence[np.ndarray]) -> float:
+    """Mean |a_t - a_{t-1}| over consecutive steps within episodes (and action dimensions)."""
+    diffs = [np.abs(np.diff(np.asarray(a, np.float64), axis=0)).mean(-1) for a in actions if len(a) > 1]
+    return float(np.concatenate(diffs).mean()) if diffs else 0.0
+
+
+def _demos(cfg: ChunkingConfig, env: str, log: Callable[[str], None]):
+    from ilkit.collect import collect
+    from ilkit.data import Dataset
+
+    root = cfg.out / f"{env.replace('/', '_')}-demos"
+    ds = Dataset(root) if (root / "meta" / "info.json").exists() else None
+    if ds is None or len(ds) < cfg.demos:
+        have = len(ds) if ds is not None else 0
+        log(f"collecting {cfg.demos - have} {env} demos into {root}")
+        collect(env, root, cfg.demos - have, seed=cfg.seed + have)
+        ds = Dataset(root)
+    return ds
+
+
+def run_chunking(cfg: ChunkingConfig, log: Callable[[str], None] = lambda s: None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Runs the benchmark; returns its rows and a summary (training times, brittleness check, figure)."""
+    from ilkit.algos import TrainConfig, train_on_dataset
+    from ilkit.eval import evaluate_policy
+
+    envs = cfg.envs or default_envs()
+    rows: list[dict[str, Any]] = []
+    train_seconds: dict[str, float] = {}
+    start = time.perf_counter()
+    eval_seed = 10_000 + cfg.seed
+    for env in envs:
+        levels = perturb_levels(env, cfg.perturb)
+        ds = _demos(cfg, env, log)
+        for k in cfg.chunks:
+            tc = TrainConfig(steps=cfg.steps, seed=cfg.seed, progress=False)
+            policy, res = train_on_dataset(ds, cfg.policy, tc, cfg.out / f"{env.replace('/', '_')}-{cfg.policy}-k{k}", chunk=k)
+            train_seconds[f"{env} k={k}"] = res.seconds
+            log(f"{env}: trained {cfg.policy} k={k} in {res.seconds:.0f}s")
+            for p in levels:
+                for spec in cfg.executors:
+                    report, results = evaluate_policy(policy, env, cfg.episodes, seed=eval_seed, execute=spec,
+                                                      num_envs=cfg.num_envs, env_kwargs={"perturb": p} if p > 0 else {})
+                    rows.append({
+                        "env": env, "perturb": p, "chunk": k, "executor": spec,
+                        "success_rate": report.success_rate, "queries_per_episode": report.queries_per_episode,
+                        "ms_per_step": report.ms_per_step, "smoothness": smoothness([r.actions for r in results]),
+                    })
+                    log(f"  perturb={p} {spec:>13}: success {report.success_rate:.2f}")
+    figure = save_chunking_figure(rows, cfg.out / "chunking.png")
+    summary = {"train_seconds": train_seconds, "checks": brittleness_checks(rows), "figure": str(figure),
+               "wall_seconds": time.perf_counter() - start, "policy": cfg.policy}
+    return rows, summary
+
+
+def brittleness_checks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per perturbed env and k > 1: does open loop lose more success under perturbation than receding:1?"""
+    def success(env: str, p: float, k: int, spec: str) -> float | None:
+        hit = [r["success_rate"] for r in rows if (r["env"], r["perturb"], r["chunk"], r["executor"]) == (env, p, k, spec)]
+        return hit[0] if hit else None
+
+    checks = []
+    for env, p, k in sorted({(r["env"], r["perturb"], r["chunk"]) for r in rows if r["perturb"] > 0 and r["chunk"] > 1}):
+        ol0, ol = success(env, 0.0, k, "open-loop"), success(env, p, k, "open-loop")
+        rh0, rh = success(env, 0.0, k, "receding:1"), success(env, p, k, "receding:1")
+        if None in (ol0, ol, rh0, rh):
+            continue
+        drop_ol, drop_rh = ol0 - ol, rh0 - rh
+        checks.append({"env": env, "perturb": p, "chunk": k, "open_loop_drop": drop_ol, "receding_1_drop": drop_rh,
+                       "pass": bool(drop_ol > drop_rh)})
+    return checks
+
+
+def save_chunking_figure(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Success vs chunk length, one line per executor, one panel per (env, perturb)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = sorted({(r["env"], r["perturb"]) for r in rows})
+    executors = list(dict.fromkeys(r["executor"] for r in rows))
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.2), squeeze=False, sharey=True)
+    for ax, (env, p) in zip(axes[0], panels):
+        for spec in executors:
+            pts = sorted((r["chunk"], r["success_rate"]) for r in rows if (r["env"], r["perturb"], r["executor"]) == (env, p, spec))
+            ax.plot([c for c, _ in pts], [s for _, s in pts], marker="o", lw=1.2, label=spec)
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sorted({r["chunk"] for r in rows}), [str(c) for c in sorted({r["chunk"] for r in rows})])
+        ax.set_title(f"{env}, perturb={p:g}", fontsize=9)
+        ax.set_xlabel("chunk length k")
+        ax.set_ylim(-0.03, 1.03)
+    axes[0][0].set_ylabel("success rate")
+    axes[0][-1].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def render_text(rows: list[dict[str, Any]], summary: dict[str, Any]) -> str:
+    """The table, the brittleness checks as pass/fail lines, and where the figure is."""
+    from ilkit.eval.report import table
+
+    lines = [table(rows, COLUMNS), ""]
+    for c in summary["checks"]:
+        lines.append(f"{'PASS' if c['pass'] else 'FAIL'}  {c['env']} k={c['chunk']} perturb={c['perturb']:g}: open-loop "
+                     f"success drops {c['open_loop_drop']:+.2f} vs receding:1 {c['receding_1_drop']:+.2f} "
+                     "(open loop should lose more)")
+    lines.append(f"policy {summary['policy']}; figure: {summary['figure']}; {summary['wall_seconds']:.0f}s in all")
+    return "\n".join(lines)
+
+
+def parse_list(text: str, kind: type, option: str) -> tuple[Any, ...]:
+    """'1,4,8' -> (1, 4, 8); a one-line error naming the option otherwise."""
+    try:
+        return tuple(kind(v.strip()) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise IlkitError(f"{option} {text!r}: expected comma-separated {kind.__name__} values") from None
