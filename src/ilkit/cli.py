@@ -184,14 +184,16 @@ def demo(
 @bench_app.command("chunking")
 def bench_chunking(
     envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
-    perturb: str = typer.Option("0,0.5", "--perturb", help="Comma-separated perturbation probabilities (envs with a perturb option)."),
+    perturb: str = typer.Option("0,1", "--perturb", help="Comma-separated perturbation probabilities (envs with a perturb option)."),
     chunks: str = typer.Option("1,4,8,16", "--chunks", help="Comma-separated chunk lengths k."),
     executors: str = typer.Option("open-loop,receding:1,receding:k/2,ensemble:0.01,blend:k/2", "--executors",
                                   help="Comma-separated executor specs; k/2 resolves per chunk length."),
     policy: str = typer.Option("mse", "--policy", help="Head trained for every (env, k)."),
     demos: int = typer.Option(100, "--demos", help="Expert demos per env."),
     steps: int = typer.Option(2000, "--steps", help="Training steps per policy."),
-    episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per row."),
+    hidden: int = typer.Option(128, "--hidden", help="Backbone width."),
+    depth: int = typer.Option(2, "--depth", help="Backbone residual blocks."),
+    episodes: int = typer.Option(100, "--episodes", help="Evaluation episodes per row."),
     num_envs: int = typer.Option(16, "--num-envs", help="Envs stepped together."),
     seed: int = typer.Option(0, "--seed"),
     out: Path = typer.Option(Path("runs/bench-chunking"), "--out", help="Datasets, runs and chunking.png go here."),
@@ -203,7 +205,7 @@ def bench_chunking(
     cfg = ChunkingConfig(
         envs=parse_list(envs, str, "--envs") if envs else (), perturb=parse_list(perturb, float, "--perturb"),
         chunks=parse_list(chunks, int, "--chunks"), executors=parse_list(executors, str, "--executors"),
-        policy=policy, demos=demos, steps=steps, episodes=episodes, num_envs=num_envs, seed=seed, out=out)
+        policy=policy, demos=demos, steps=steps, hidden=hidden, depth=depth, episodes=episodes, num_envs=num_envs, seed=seed, out=out)
     if cfg.envs:
         from ilkit.envs.registry import env_spec
 

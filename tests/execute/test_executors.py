@@ -1,41 +1,164 @@
+"""Executor arithmetic on hand-made chunks: which action comes out at each step."""
+
 import numpy as np
 import pytest
 
 from ilkit.errors import IlkitError
-from ilkit.execute import make_executor
+from ilkit.execute import Blend, Ensemble, make_executor
+from ilkit.execute.executors import weighted_vote
 
 
-def chunk(start: int, k: int = 4) -> np.ndarray:
+def chunk(start: float, k: int = 4) -> np.ndarray:
     return np.arange(start, start + k, dtype=np.float32)[:, None]
 
 
-def run(executor, chunks_at_query):
-    """Feeds chunk(q*100) at the q-th query; returns (actions, query steps)."""
+def run(executor, steps: int = 8, k: int = 4):
+    """Pushes chunk(100*q + t) at the q-th query (t = step); returns (actions, query steps)."""
     out, queries = [], []
-    for t in range(8):
+    for t in range(steps):
         if executor.needs_query():
             queries.append(t)
-            executor.push(chunk(100 * len(queries) + t))
+            executor.push(chunk(100 * len(queries) + t, k))
         out.append(float(executor.pop()[0]))
     return out, queries
 
 
 def test_open_loop_and_receding():
-    acts, q = run(make_executor("open-loop", 4), None)
+    acts, q = run(make_executor("open-loop", 4))
     assert q == [0, 4] and acts == [100, 101, 102, 103, 204, 205, 206, 207]
-    acts, q = run(make_executor("receding:2", 4), None)
+    acts, q = run(make_executor("receding:2", 4))
     assert q == [0, 2, 4, 6] and acts == [100, 101, 202, 203, 304, 305, 406, 407]
+    acts, q = run(make_executor("receding:1", 4))
+    assert q == list(range(8)) and acts == [100 * (i + 1) + i for i in range(8)]
+
+
+def test_k_over_2_and_k_resolve_per_chunk_length():
+    assert make_executor("receding:k/2", 8).steps == 4
+    assert make_executor("blend:k/2", 1).steps == 1
+    assert make_executor("receding:k", 6).steps == 6
+    assert make_executor("open-loop", 6).spec == "open-loop"
+
+
+def test_ensemble_weights_sum_to_one_and_favour_the_oldest():
+    ex = Ensemble(4, m=0.5)
+    w = ex.weights(4)
+    assert w.sum() == pytest.approx(1.0)
+    assert np.allclose(w, np.exp(-0.5 * np.arange(4)) / np.exp(-0.5 * np.arange(4)).sum())
+    assert np.all(np.diff(w) < 0)  # i = 0 is the oldest and weighs most
+    assert np.allclose(Ensemble(4, m=0.0).weights(3), 1 / 3)
+
+
+def test_ensemble_averages_every_prediction_covering_the_step():
+    ex = make_executor("ensemble:0.5", 3)
+    w2, w3 = ex.weights(2), ex.weights(3)
+    # chunk predicted at t covers t..t+2; the values make every mix distinguishable
+    chunks = [np.array([[0.0], [1.0], [2.0]]), np.array([[10.0], [11.0], [12.0]]),
+              np.array([[20.0], [21.0], [22.0]]), np.array([[30.0], [31.0], [32.0]])]
+    got = []
+    for c in chunks:
+        ex.push(c)
+        got.append(float(ex.pop()[0]))
+    assert got[0] == 0.0  # first step of the episode: one prediction, weight 1
+    assert got[1] == pytest.approx(w2[0] * 1.0 + w2[1] * 10.0)  # oldest (from t=0) first
+    assert got[2] == pytest.approx(w3 @ [2.0, 11.0, 20.0])
+    assert got[3] == pytest.approx(w3 @ [12.0, 21.0, 30.0])  # the t=0 chunk has expired
+    assert len(ex.predictions) == 3
+
+
+def test_ensemble_with_large_m_follows_the_oldest_prediction():
+    ex = make_executor("ensemble:50", 4)
+    ex.push(chunk(0))
+    ex.pop()
+    ex.push(chunk(100))
+    assert float(ex.pop()[0]) == pytest.approx(1.0)  # the t=0 chunk's action for t=1, not the new 100
+
+
+def test_ensemble_reset_forgets_predictions():
+    ex = make_executor("ensemble:0.01", 4)
+    for t in range(3):
+        ex.push(chunk(100 * t))
+        ex.pop()
+    ex.reset()
+    assert ex.t == 0 and not ex.predictions
+    ex.push(chunk(7))
+    assert float(ex.pop()[0]) == 7.0  # nothing from before the reset is mixed in
+    with pytest.raises(IlkitError, match="no prediction covering step"):
+        make_executor("ensemble:0.01", 4).pop()
+
+
+def test_blend_endpoints_equal_old_and_new_chunks():
+    k, M = 8, 3  # overlap L = 5
+    ex = Blend(k, M)
+    old, new = chunk(0, k), chunk(100, k)
+    ex.push(old)
+    first = [float(ex.pop()[0]) for _ in range(M)]
+    assert first == [0, 1, 2]  # no previous chunk: the first one runs as is
+    assert ex.needs_query()
+    ex.push(new)
+    blended = [float(ex.pop()[0]) for _ in range(M)]
+    L = k - M
+    w = np.linspace(0, 1, L)
+    expect = (1 - w) * old[M:, 0] + w * new[:L, 0]
+    assert blended == pytest.approx(expect[:M].tolist())
+    assert float(ex.current[0, 0]) == float(old[M, 0])  # overlap start = the old chunk's action
+    assert float(ex.current[L - 1, 0]) == float(new[L - 1, 0])  # overlap end = the new chunk's action
+    assert np.array_equal(ex.current[L:], new[L:])  # after the overlap: the new chunk alone
+
+
+def test_blend_with_m_equal_k_is_open_loop():
+    a, qa = run(make_executor("blend:4", 4))
+    b, qb = run(make_executor("open-loop", 4))
+    assert (a, qa) == (b, qb)
+
+
+def test_discrete_ensemble_is_a_weighted_vote():
+    actions = np.array([[2], [1], [1]])
+    assert weighted_vote(actions, np.array([0.5, 0.3, 0.2])).tolist() == [1]  # 0.5 < 0.3 + 0.2
+    assert weighted_vote(actions, np.array([0.6, 0.2, 0.2])).tolist() == [2]
+    assert weighted_vote(np.array([[0], [3]]), np.array([0.5, 0.5])).tolist() == [3]  # tie: newest wins
+    chunks = ([[0], [4], [1]], [[1], [1], [1]], [[2], [1], [2]])
+    for spec, expect in (("ensemble:0", [0, 1, 1]), ("ensemble:5", [0, 4, 1])):
+        ex, got = make_executor(spec, 3, discrete=True), []
+        for c in chunks:
+            ex.push(np.array(c, dtype=np.int64))
+            a = ex.pop()
+            assert a.dtype == np.int64
+            got.append(int(a[0]))
+        # step 1: 4 (oldest) vs 1 -> tie goes to the newest under m = 0, the oldest outweighs under m = 5
+        assert got == expect, spec
+
+
+def test_discrete_blend_switches_at_mid_overlap():
+    ex = make_executor("blend:1", 5, discrete=True)  # overlap 4, ramp 0, 1/3, 2/3, 1
+    ex.push(np.zeros((5, 1), np.int64))
+    ex.pop()
+    ex.push(np.full((5, 1), 3, np.int64))
+    assert ex.current[:, 0].tolist() == [0, 0, 3, 3, 3]
+
+
+def test_double_push_in_one_step_is_an_error():
+    ex = make_executor("ensemble:0.01", 4)
+    ex.push(chunk(0))
+    with pytest.raises(IlkitError, match="already pushed at step 0"):
+        ex.push(chunk(1))
+
+
+def test_wrong_chunk_shape_is_one_line():
+    with pytest.raises(IlkitError, match=r"expected a chunk of shape \(4, Da\), got \(3, 1\)"):
+        make_executor("open-loop", 4).push(chunk(0, 3))
 
 
 def test_reset_clears_queue():
-    ex = make_executor("open-loop", 4)
-    ex.push(chunk(0))
-    ex.pop()
-    ex.reset()
-    assert ex.needs_query()
+    for spec in ("open-loop", "receding:2", "blend:2"):
+        ex = make_executor(spec, 4)
+        ex.push(chunk(0))
+        ex.pop()
+        ex.reset()
+        assert ex.needs_query() and ex.t == 0, spec
 
 
-@pytest.mark.parametrize("spec", ["receding:0", "receding:5", "wobble", "ensemble:x", "blend:9"])
+@pytest.mark.parametrize("spec", ["receding:0", "receding:5", "wobble", "ensemble:x", "ensemble:-1", "ensemble:nan",
+                                  "blend:9", "receding:1.5", "open-loop:2"])
 def test_bad_specs(spec):
     with pytest.raises(IlkitError):
         make_executor(spec, 4)

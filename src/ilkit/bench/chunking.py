@@ -23,7 +23,7 @@ from ilkit.errors import IlkitError
 DEFAULT_POLICY = "mse"  # switch to an expressive head (one word) once the heads branch lands
 DEFAULT_CHUNKS = (1, 4, 8, 16)
 DEFAULT_EXECUTORS = ("open-loop", "receding:1", "receding:k/2", "ensemble:0.01", "blend:k/2")
-DEFAULT_PERTURB = (0.0, 0.5)
+DEFAULT_PERTURB = (0.0, 1.0)  # every perturbed episode is perturbed: the effect is not halved by clean ones
 OPTIONAL_ENVS = ("metaworld/reach-v3",)  # included by default only where the name resolves
 COLUMNS = ["env", "perturb", "chunk", "executor", "success_rate", "queries_per_episode", "ms_per_step", "smoothness"]
 
@@ -46,7 +46,11 @@ class ChunkingConfig:
     """Expert demos per env."""
     steps: int = 2000
     """Training steps per policy."""
-    episodes: int = 50
+    hidden: int = 128
+    """Backbone width (smaller than ``ilkit train``'s 256 so that 4+ policies train in minutes)."""
+    depth: int = 2
+    """Backbone residual blocks."""
+    episodes: int = 100
     """Evaluation episodes per (env, perturb, k, executor)."""
     num_envs: int = 16
     """Envs stepped together (policy queries are batched over them)."""
@@ -135,7 +139,8 @@ def run_chunking(cfg: ChunkingConfig, log: Callable[[str], None] = lambda s: Non
         ds = _demos(cfg, env, log)
         for k in cfg.chunks:
             tc = TrainConfig(steps=cfg.steps, seed=cfg.seed, progress=False)
-            policy, res = train_on_dataset(ds, cfg.policy, tc, cfg.out / f"{env.replace('/', '_')}-{cfg.policy}-k{k}", chunk=k)
+            policy, res = train_on_dataset(ds, cfg.policy, tc, cfg.out / f"{env.replace('/', '_')}-{cfg.policy}-k{k}", chunk=k,
+                                            hidden=cfg.hidden, depth=cfg.depth)
             train_seconds[f"{env} k={k}"] = res.seconds
             log(f"{env}: trained {cfg.policy} k={k} in {res.seconds:.0f}s")
             for p in levels:
@@ -155,20 +160,26 @@ def run_chunking(cfg: ChunkingConfig, log: Callable[[str], None] = lambda s: Non
 
 
 def brittleness_checks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per perturbed env and k > 1: does open loop lose more success under perturbation than receding:1?"""
+    """Per perturbed env and k > 1: does open loop lose more success to the perturbation than receding does?
+
+    ``drop`` = success without perturbation - success with it, on the same seeds. The check passes when
+    open loop's drop exceeds the smaller of receding:1's and receding:k/2's (replanning recovers better).
+    """
     def success(env: str, p: float, k: int, spec: str) -> float | None:
         hit = [r["success_rate"] for r in rows if (r["env"], r["perturb"], r["chunk"], r["executor"]) == (env, p, k, spec)]
         return hit[0] if hit else None
 
     checks = []
     for env, p, k in sorted({(r["env"], r["perturb"], r["chunk"]) for r in rows if r["perturb"] > 0 and r["chunk"] > 1}):
-        ol0, ol = success(env, 0.0, k, "open-loop"), success(env, p, k, "open-loop")
-        rh0, rh = success(env, 0.0, k, "receding:1"), success(env, p, k, "receding:1")
-        if None in (ol0, ol, rh0, rh):
+        drops = {}
+        for spec in ("open-loop", "receding:1", "receding:k/2"):
+            clean, hit = success(env, 0.0, k, spec), success(env, p, k, spec)
+            if clean is not None and hit is not None:
+                drops[spec] = clean - hit
+        if "open-loop" not in drops or len(drops) < 2:
             continue
-        drop_ol, drop_rh = ol0 - ol, rh0 - rh
-        checks.append({"env": env, "perturb": p, "chunk": k, "open_loop_drop": drop_ol, "receding_1_drop": drop_rh,
-                       "pass": bool(drop_ol > drop_rh)})
+        best_receding = min(v for s, v in drops.items() if s != "open-loop")
+        checks.append({"env": env, "perturb": p, "chunk": k, "drops": drops, "pass": bool(drops["open-loop"] > best_receding)})
     return checks
 
 
@@ -206,9 +217,9 @@ def render_text(rows: list[dict[str, Any]], summary: dict[str, Any]) -> str:
 
     lines = [table(rows, COLUMNS), ""]
     for c in summary["checks"]:
-        lines.append(f"{'PASS' if c['pass'] else 'FAIL'}  {c['env']} k={c['chunk']} perturb={c['perturb']:g}: open-loop "
-                     f"success drops {c['open_loop_drop']:+.2f} vs receding:1 {c['receding_1_drop']:+.2f} "
-                     "(open loop should lose more)")
+        drops = ", ".join(f"{s} {d:+.2f}" for s, d in c["drops"].items())
+        lines.append(f"{'PASS' if c['pass'] else 'FAIL'}  open-loop brittleness, {c['env']} k={c['chunk']} "
+                     f"perturb={c['perturb']:g}: success drop {drops} (open loop should drop more than receding)")
     lines.append(f"policy {summary['policy']}; figure: {summary['figure']}; {summary['wall_seconds']:.0f}s in all")
     return "\n".join(lines)
 

@@ -82,7 +82,7 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
     check_env_compatible(policy, env, "check_policy")
     passed.append("env compatible")
 
-    obs = _observations(env, batch + 2 * k + 2, seed)
+    obs = _observations(env, batch + max(n_obs, 2 * k + 2) + 1, seed)
     hist = torch.from_numpy(np.stack([obs[i: i + n_obs] for i in range(batch)])).float()  # (B, n_obs, *obs)
     gen = torch.Generator().manual_seed(seed)
     _check_chunk("predict_action_chunk", policy.predict_action_chunk(hist, generator=gen), (batch, k, da), discrete, cfg.action_choices)
@@ -103,6 +103,7 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
     original = cfg.execute
     calls = [0]
     inner = policy.predict_action_chunk
+    own = policy.__dict__.get("predict_action_chunk")  # an instance-level override to put back afterwards
 
     def counting(*args: Any, **kwargs: Any) -> torch.Tensor:
         calls[0] += 1
@@ -142,6 +143,8 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
         passed.append("reset clears state")
     finally:
         del policy.predict_action_chunk
+        if own is not None:
+            policy.predict_action_chunk = own
         cfg.execute = original
         policy.reset()
     return passed
