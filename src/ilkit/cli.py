@@ -109,7 +109,7 @@ def eval_cmd(
     expert: Optional[str] = typer.Option(None, "--expert", help="Evaluate the env's expert instead of a policy."),
     episodes: int = typer.Option(50, "--episodes"),
     seed: int = typer.Option(1000, "--seed", help="Episode i uses env seed seed+i (same seeds for policy and expert)."),
-    execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, ensemble:m, blend:M."),
+    execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, ensemble:m, blend:M (M may be k or k/2)."),
     num_envs: int = typer.Option(16, "--num-envs", help="Envs stepped together (batched policy queries)."),
     video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes as .mp4 or .gif."),
     video_episodes: int = typer.Option(3, "--video-episodes"),

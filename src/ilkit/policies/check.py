@@ -17,7 +17,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
 from ilkit.errors import IlkitError
+from ilkit.execute.rollout import to_env_action
 from ilkit.policies.checkpoint import check_env_compatible
 
 
@@ -69,10 +71,8 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
     """Checks ``policy`` against the contract on observations from ``env``; returns the checks passed.
 
     Raises ``IlkitError`` (one line) at the first broken requirement. Leaves the policy reset, with its
-    ``config.execute`` as it was.
+    ``config.execute`` and the global torch RNG state as they were.
     """
-    from ilkit.execute.rollout import to_env_action
-
     passed: list[str] = []
     for attr in ("config", "predict_action_chunk", "sample", "select_action", "reset", "compute_loss"):
         if not hasattr(policy, attr):
@@ -90,10 +90,9 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
     _check_chunk("sample", policy.sample(hist, samples, generator=gen), (batch, samples, k, da), discrete, cfg.action_choices)
     passed.append("sample (B, n, k, Da)")
 
-    from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
-
     chunk = policy.predict_action_chunk(hist, generator=gen)
-    loss, metrics = policy.compute_loss({OBS: hist, ACTION: chunk, ACTION_IS_PAD: torch.zeros(batch, k, dtype=torch.bool)})
+    with torch.no_grad():
+        loss, metrics = policy.compute_loss({OBS: hist, ACTION: chunk, ACTION_IS_PAD: torch.zeros(batch, k, dtype=torch.bool)})
     if not (isinstance(loss, torch.Tensor) and loss.dim() == 0 and torch.isfinite(loss)):
         _fail(f"compute_loss returned {loss!r}; expected a finite scalar tensor")
     if not isinstance(metrics, dict) or not all(isinstance(v, (int, float)) for v in metrics.values()):
@@ -109,6 +108,7 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
         calls[0] += 1
         return inner(*args, **kwargs)
 
+    rng_state = torch.random.get_rng_state()  # the reset check seeds the global RNG; put it back after
     policy.predict_action_chunk = counting  # instance attribute: counts the queries select_action makes
     try:
         # select_action goes through the configured executor: open-loop queries once per k steps,
@@ -147,4 +147,5 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
             policy.predict_action_chunk = own
         cfg.execute = original
         policy.reset()
+        torch.random.set_rng_state(rng_state)
     return passed
