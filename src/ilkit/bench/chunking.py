@@ -139,8 +139,9 @@ def run_chunking(cfg: ChunkingConfig, log: Callable[[str], None] = lambda s: Non
         ds = _demos(cfg, env, log)
         for k in cfg.chunks:
             tc = TrainConfig(steps=cfg.steps, seed=cfg.seed, progress=False)
-            policy, res = train_on_dataset(ds, cfg.policy, tc, cfg.out / f"{env.replace('/', '_')}-{cfg.policy}-k{k}", chunk=k,
-                                            hidden=cfg.hidden, depth=cfg.depth)
+            # exactly the first ``demos`` episodes, even if an earlier run left a bigger dataset in ``out``
+            policy, res = train_on_dataset(ds, cfg.policy, tc, cfg.out / f"{env.replace('/', '_')}-{cfg.policy}-k{k}",
+                                           episodes=list(range(cfg.demos)), chunk=k, hidden=cfg.hidden, depth=cfg.depth)
             train_seconds[f"{env} k={k}"] = res.seconds
             log(f"{env}: trained {cfg.policy} k={k} in {res.seconds:.0f}s")
             for p in levels:

@@ -10,7 +10,8 @@ for a new chunk and which action the env gets at each step. Timing for k = 4::
     blend:2         Q    .    Q~   .    Q~   .    Q~   .      ~ = cross-fade old remainder -> new chunk
 
 Specs: ``open-loop``, ``receding:M`` (1 <= M <= k), ``ensemble:m`` (finite m >= 0; ACT uses 0.01),
-``blend:M`` (1 <= M <= k). In each spec ``M`` may be written ``k/2`` (= max(1, k // 2)) or ``k``.
+``blend:M`` (1 <= M <= k). In each spec ``M`` may be written ``k/2`` (= max(1, k // 2)) or ``k``. Bare
+names take defaults: ``receding`` = ``receding:1``, ``ensemble`` = ``ensemble:0.01``, ``blend`` = ``blend:k/2``.
 
 Ensemble weights follow ACT: the n predictions covering step t, oldest first, get w_i = exp(-m * i)
 with i = 0 for the OLDEST, normalized to sum to 1. With m > 0 the older plans dominate (consistency);
