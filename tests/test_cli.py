@@ -73,3 +73,19 @@ def test_demo_runs_small(tmp_path):
     agents = [r["agent"] for r in out["rows"]]
     assert agents[0] == "expert" and "bc-mse" in agents
     assert (tmp_path / "demo" / "rollouts.png").is_file()
+
+
+def test_dagger_run_resume_and_human_gate(tmp_path):
+    run = tmp_path / "dg"
+    common = ["--steps", "20", "--batch-size", "32", "--hidden", "16", "--depth", "1", "--eval-episodes", "2", "--env-kwargs", "horizon=15"]
+    out = last_json(ilkit("dagger", "track", "--expert", "scripted", "--policy", "mse", "--rounds", "1", "--out", str(run), "--demos", "2",
+                          "--episodes-per-round", "2", "--beta", "linear:2", "--sampler", "balanced:0.5", "--json", *common))
+    assert [r["round"] for r in out["rounds"]] == [0, 1] and out["rounds"][1]["beta"] == 0.5
+    more = last_json(ilkit("dagger", "--resume", str(run), "--rounds", "2", "--json"))
+    assert [r["round"] for r in more["rounds"]] == [0, 1, 2]
+    again = ilkit("dagger", "track", "--rounds", "1", "--out", str(run), ok=False)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    human = ilkit("dagger", "fork", "--gate", "human", "--rounds", "1", "--out", str(tmp_path / "h"), ok=False)
+    assert human.returncode == 2 and "teleop device" in human.stderr and len(human.stderr.strip().splitlines()) == 1
+    bad = ilkit("dagger", "track", "--sampler", "balanced:2", "--rounds", "1", "--out", str(tmp_path / "b"), *common, ok=False)
+    assert bad.returncode == 2 and "balanced" in bad.stderr

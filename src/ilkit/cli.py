@@ -166,6 +166,60 @@ def eval_cmd(
 
 
 @app.command()
+def dagger(
+    env: Optional[str] = typer.Argument(None, help="ENV name (omit with --resume: the run's own env)."),
+    expert: str = typer.Option("scripted", "--expert", help="Who labels: scripted."),
+    policy: str = typer.Option("mse", "--policy", help="Head name (see README)."),
+    rounds: int = typer.Option(5, "--rounds", help="DAgger rounds after round 0 (with --resume: the new total)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Run directory (created)."),
+    demos: int = typer.Option(20, "--demos", help="Initial expert episodes to collect."),
+    data: Optional[Path] = typer.Option(None, "--data", help="Start from this demonstrations dataset instead of collecting."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Start from this trained run as the round-0 policy."),
+    episodes_per_round: int = typer.Option(10, "--episodes-per-round"),
+    beta: str = typer.Option("constant:0", "--beta", help="constant:B, linear:R0 or exponential:p (expert share per step)."),
+    retrain: str = typer.Option("scratch", "--retrain", help="scratch or finetune."),
+    sampler: str = typer.Option("uniform", "--sampler", help="uniform, balanced:P, iwr, weights:SOURCE=W,..."),
+    gate: str = typer.Option("none", "--gate", help="none (DAgger), auto (simulated supervisor) or human (teleop)."),
+    execute: Optional[str] = typer.Option(None, "--execute", help="Executor for learner rollouts and evaluation."),
+    resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this run after its last finished round."),
+    tau: float = typer.Option(0.3, "--tau", help="Action deviation that counts as disagreement / makes the auto gate take over."),
+    steps: int = typer.Option(2000, "--steps", help="Training steps per round."),
+    batch_size: int = typer.Option(256, "--batch-size"),
+    hidden: int = typer.Option(256, "--hidden"),
+    depth: int = typer.Option(3, "--depth"),
+    chunk: int = typer.Option(1, "--chunk"),
+    eval_episodes: int = typer.Option(50, "--eval-episodes"),
+    seed: int = typer.Option(0, "--seed"),
+    env_kwargs: Optional[list[str]] = EnvKwargs,
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """DAgger / HG-DAgger: roll out, relabel with the expert, aggregate, retrain, evaluate (resumable)."""
+    from ilkit.algos.dagger import DaggerConfig, DaggerRun
+    from ilkit.envs.registry import parse_env_kwargs
+    from ilkit.eval.report import table
+
+    if resume is not None:
+        run = DaggerRun.resume(resume, rounds=rounds)
+        if env is not None and env != run.cfg.env:
+            raise IlkitError(f"--resume {resume}: the run is on env {run.cfg.env!r}, not {env!r}")
+    else:
+        if env is None or out is None:
+            raise IlkitError("give ENV and --out RUNDIR (or --resume RUNDIR)")
+        if (out / "dagger.json").exists():
+            raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
+        cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
+                           data=str(data) if data else None, init_run=str(init) if init else None,
+                           episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, sampler=sampler, gate=gate,
+                           execute=execute, tau=tau, steps=steps, batch_size=batch_size, hidden=hidden, depth=depth,
+                           chunk=chunk, eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))
+        run = DaggerRun(cfg, out)
+    rows = run.run(progress=None if json_out else lambda r: typer.echo(
+        f"round {r['round']}: labels {r['expert_labels']}, success {r['success_rate']:.3f}, disagreement {r['disagreement']:.3f}"))
+    cols = ["round", "beta", "expert_labels", "success_rate", "mean_return", "disagreement", "rollout_disagreement", "interventions"]
+    _out({"run": str(run.root), "rounds": rows}, json_out, table(rows, cols))
+
+
+@app.command()
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="Where the dataset, runs and figures go."),
     demos: int = typer.Option(100, "--demos", help="Expert episodes to collect."),
@@ -179,6 +233,48 @@ def demo(
 
     rows, text = run_demo(out, demos=demos, steps=steps, episodes=episodes, seed=seed)
     _out({"demo": str(out), "rows": rows}, json_out, text)
+
+
+@bench_app.command("compounding")
+def bench_compounding(
+    horizons: str = typer.Option("25,50,100,200,400", "--horizons", help="Comma-separated horizons T."),
+    steps: int = typer.Option(1500, "--steps", help="Training steps per fit."),
+    plot: Path = typer.Option(Path("runs/bench/compounding.png"), "--plot", help="Log-log plot of cost vs T."),
+    seed: int = typer.Option(0, "--seed"),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Total cost vs horizon for BC and DAgger at matched expert labels on ``track``, with fitted exponents."""
+    from ilkit.bench.compounding import CompoundingConfig, run_compounding, save_plot
+    from ilkit.eval.report import table
+
+    try:
+        hs = tuple(int(h) for h in horizons.split(","))
+    except ValueError:
+        raise IlkitError(f"--horizons {horizons!r}: expected integers separated by commas") from None
+    res = run_compounding(CompoundingConfig(horizons=hs, steps=steps, seed=seed))
+    save_plot(res, plot)
+    e, p = res["exponents"], res["pass"]
+    text = table(res["rows"], ["method", "horizon", "cost", "expert_labels"]) + (
+        f"\nexponent bc {e['bc']:.2f} (target >= 1.6: {'PASS' if p['bc'] else 'FAIL'}), "
+        f"dagger {e['dagger']:.2f} (target <= 1.3: {'PASS' if p['dagger'] else 'FAIL'}); plot {plot}")
+    _out({"bench": "compounding", "rows": res["rows"], "exponents": e, "pass": p, "plot": str(plot)}, json_out, text)
+
+
+@bench_app.command("dagger")
+def bench_dagger(
+    envs: str = typer.Option("fork,lunarlander,metaworld/reach-v3", "--envs", help="Comma-separated ENV names (names that do not resolve are skipped)."),
+    quick: bool = typer.Option(False, "--quick", help="Tiny sizes (a smoke run, not a measurement)."),
+    seed: int = typer.Option(0, "--seed"),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5."""
+    from ilkit.bench.dagger import BenchConfig, run_bench
+    from ilkit.eval.report import table
+
+    rows, verdicts, skipped = run_bench([e for e in envs.split(",") if e], BenchConfig.quick(seed) if quick else BenchConfig(seed=seed))
+    cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
+    lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
+    _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped}, json_out, "\n".join(lines))
 
 
 def main() -> None:

@@ -8,6 +8,9 @@ for _id, _entry in (("ilkit/Fork-v0", "ilkit.envs.fork:ForkEnv"), ("ilkit/ForkDi
     if _id not in gym.registry:
         gym.register(id=_id, entry_point=_entry, max_episode_steps=_FORK_STEPS)
 
+if "ilkit/Track-v0" not in gym.registry:
+    gym.register(id="ilkit/Track-v0", entry_point="ilkit.envs.track:TrackEnv")  # horizon is an env option
+
 from ilkit.envs.registry import ENVS, PREFIXES, EnvSpec, env_spec, make_env, make_expert  # noqa: E402
 
 __all__ = ["ENVS", "PREFIXES", "EnvSpec", "env_spec", "make_env", "make_expert"]

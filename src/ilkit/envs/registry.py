@@ -25,6 +25,8 @@ class EnvSpec:
     expert: ExpertFactory | None = None
     kwargs: dict[str, Any] = field(default_factory=dict)
     success_key: str = "is_success"
+    risk: Callable[[Any], bool] | None = None
+    """A risky-state predicate on one observation (HG-DAgger's auto gate takes over when it fires)."""
 
 
 def _gym_maker(gym_id: str) -> Callable[..., gym.Env]:
@@ -37,9 +39,22 @@ def _fork_expert(env: gym.Env) -> Any:
     return ForkExpert(env)
 
 
+def _fork_risk(obs: Any) -> bool:
+    from ilkit.envs.fork import fork_risk
+
+    return fork_risk(obs)
+
+
+def _track_expert(env: gym.Env) -> Any:
+    from ilkit.envs.track import TrackExpert
+
+    return TrackExpert(env)
+
+
 ENVS: dict[str, EnvSpec] = {
-    "fork": EnvSpec("fork", _gym_maker("ilkit/Fork-v0"), _fork_expert),
-    "fork-discrete": EnvSpec("fork-discrete", _gym_maker("ilkit/ForkDiscrete-v0"), _fork_expert),
+    "fork": EnvSpec("fork", _gym_maker("ilkit/Fork-v0"), _fork_expert, risk=_fork_risk),
+    "fork-discrete": EnvSpec("fork-discrete", _gym_maker("ilkit/ForkDiscrete-v0"), _fork_expert, risk=_fork_risk),
+    "track": EnvSpec("track", _gym_maker("ilkit/Track-v0"), _track_expert),
 }
 # prefix -> function(rest_of_name) -> EnvSpec, e.g. "metaworld/" -> spec for "push-v3"
 PREFIXES: dict[str, Callable[[str], EnvSpec]] = {}

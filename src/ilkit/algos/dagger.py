@@ -1,0 +1,400 @@
+"""DAgger and human-gated DAgger: roll out, ask the expert, aggregate, retrain, evaluate; resumable.
+
+A run directory holds everything a round needs, written crash-safely::
+
+    RUNDIR/dagger.json       the run's config (``--resume`` reads it)
+    RUNDIR/demos/            initial demonstrations (source expert), unless --data names a dataset
+    RUNDIR/corrections/      the correction buffer: expert labels at learner-visited states
+                             (source policy, DAgger) or expert-driven segments (source intervention)
+    RUNDIR/rollouts/         every executed rollout (source policy) with per-step flags; a rollout's
+                             line here is the commit point of its corrections (it lists them)
+    RUNDIR/round_NNN/        the policy trained in round N (RUNDIR itself holds the latest)
+    RUNDIR/rounds.jsonl      one line per finished round (the commit point of a round); rounds.csv
+    RUNDIR/success_vs_labels.png
+
+Round 0 trains on the demonstrations. Round i >= 1 rolls out the previous round's policy mixed with
+the expert (beta_i) or gated by a supervisor, adds the labels, retrains and evaluates. A kill loses at
+most the rollout being written: on resume, committed rollouts of the unfinished round are kept and
+skipped, and corrections that no committed rollout lists are ignored, so no episode counts twice.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from ilkit.algos.bc import TrainConfig, fit_normalizer, policy_config_for, train
+from ilkit.collect.gates import action_deviation, make_gate
+from ilkit.collect.recorder import collect, dataset_info_for
+from ilkit.data.dataset import Dataset, StepArrays
+from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
+from ilkit.data.samplers import make_sampler
+from ilkit.data.windows import Windows
+from ilkit.envs.registry import env_spec, make_env, make_expert
+from ilkit.errors import IlkitError
+from ilkit.execute.mixture import GatedAgent, MixtureAgent
+from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
+from ilkit.policies.checkpoint import load_policy, save_policy
+from ilkit.policies.policy import Policy, build_policy
+
+
+def beta_schedule(spec: str) -> Callable[[int], float]:
+    """beta_i for round i >= 1: ``constant:B``, ``linear:R0`` (1 - i/R0, floored at 0), ``exponential:p`` (p^i)."""
+    name, _, arg = spec.partition(":")
+    try:
+        v = float(arg)
+    except ValueError:
+        raise IlkitError(f"--beta {spec!r}: use constant:B, linear:R0 or exponential:p") from None
+    if name == "constant" and 0.0 <= v <= 1.0:
+        return lambda i: v
+    if name == "linear" and v > 0:
+        return lambda i: max(0.0, 1.0 - i / v)
+    if name == "exponential" and 0.0 <= v <= 1.0:
+        return lambda i: v ** i
+    raise IlkitError(f"--beta {spec!r}: constant:B and exponential:p need 0 <= B, p <= 1; linear:R0 needs R0 > 0")
+
+
+@dataclass
+class DaggerConfig:
+    """Everything a DAgger run needs; saved as RUNDIR/dagger.json."""
+
+    env: str
+    policy: str = "mse"
+    """Head name (see ilkit.policies.HEADS)."""
+    expert: str = "scripted"
+    rounds: int = 5
+    """DAgger rounds after round 0 (round 0 trains on the demonstrations)."""
+    demos: int = 20
+    """Initial expert episodes to collect (ignored with ``data``)."""
+    data: str | None = None
+    """An existing demonstrations dataset to start from instead of collecting."""
+    init_run: str | None = None
+    """A trained run to use as the round-0 policy (its demos come from ``data`` or its training dataset)."""
+    episodes_per_round: int = 10
+    beta: str = "constant:0.0"
+    retrain: str = "scratch"
+    """scratch: a fresh policy per round; finetune: continue from the previous round's weights."""
+    sampler: str = "uniform"
+    gate: str = "none"
+    """none: DAgger (beta mixture); auto: simulated supervisor; human: a teleop device."""
+    execute: str | None = None
+    """Executor spec for learner rollouts and evaluation (default: the policy's)."""
+    tau: float = 0.3
+    """Action deviation counted as disagreement, and the auto gate's take-over threshold."""
+    recover_steps: int = 5
+    """Auto gate: safe, agreeing steps before handing control back."""
+    pre_steps: int = 5
+    """Learner steps before an intervention tagged ``pre_intervention``."""
+    steps: int = 2000
+    batch_size: int = 256
+    lr: float = 1e-3
+    hidden: int = 256
+    depth: int = 3
+    chunk: int = 1
+    n_obs: int = 1
+    eval_episodes: int = 50
+    eval_seed: int = 1000
+    seed: int = 0
+    num_envs: int = 16
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        beta_schedule(self.beta)
+        make_sampler(self.sampler, ["expert", "policy"])  # a bad --sampler fails before any work
+        if self.retrain not in ("scratch", "finetune"):
+            raise IlkitError(f"--retrain {self.retrain!r}: use scratch or finetune")
+        if self.gate not in ("none", "auto", "human"):
+            raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
+        if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
+            raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
+        if self.data is None and self.init_run is None and self.demos < 1:
+            raise IlkitError("--demos must be >= 1 (or give --data DIR)")
+
+
+# ---- datasets ------------------------------------------------------------------------------------------
+def _flag() -> Feature:
+    return Feature("bool", (1,))
+
+
+def _buffers(root: Path, base: DatasetInfo) -> tuple[Dataset, Dataset]:
+    act = base.action
+    corr = DatasetInfo(base.env_id, base.fps, {OBS: base.obs, ACTION: act, "action.executed": act, "expert_acted": _flag()}, extra=base.extra)
+    roll = DatasetInfo(base.env_id, base.fps, {OBS: base.obs, ACTION: act, "action.expert": act, "action.learner": act,
+                                                "expert_acted": _flag(), "pre_intervention": _flag()}, extra=base.extra)
+    return Dataset.create(root / "corrections", corr, exist_ok=True), Dataset.create(root / "rollouts", roll, exist_ok=True)
+
+
+def intervention_segments(flags: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in a (T,) flag array as [start, end) step pairs."""
+    f = np.concatenate([[False], np.asarray(flags, dtype=bool).reshape(-1), [False]])
+    d = np.diff(f.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+
+
+def pre_intervention_flags(segments: list[tuple[int, int]], length: int, pre_steps: int) -> np.ndarray:
+    """(T,) True on the ``pre_steps`` learner steps just before each intervention starts."""
+    out = np.zeros(length, dtype=bool)
+    prev_end = 0
+    for s, e in segments:
+        out[max(prev_end, s - pre_steps):s] = True
+        prev_end = e
+    return out
+
+
+def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_index: int, gated: bool,
+                   pre_steps: int, interface: str, tau: float, discrete: bool) -> dict[str, Any]:
+    """Writes one rollout's corrections, then its rollouts line (the commit point); returns its stats."""
+    ea, la, acted = res.extras["expert_action"], res.extras["learner_action"], res.extras["expert_acted"].astype(bool)
+    T = res.length
+    segments = intervention_segments(acted) if gated else [(0, T)]
+    base = {"round": round_index, "rollout_seed": res.seed}
+    indices = []
+    for k, (s, e) in enumerate(segments):
+        meta = corr.add_episode(res.obs[s:e], ea[s:e], res.rewards[s:e], res.terminated[s:e], res.truncated[s:e],
+                                source="intervention" if gated else "policy", interface=interface, seed=res.seed,
+                                success=None, tags={**base, "segment": k, "intervention_start": s, "intervention_end": e},
+                                extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
+        indices.append(meta.index)
+    pre = pre_intervention_flags(segments, T, pre_steps) if gated else np.zeros(T, dtype=bool)
+    dev = np.array([action_deviation(la[t], ea[t], discrete) for t in range(T)])
+    stats = {**base, "corrections": indices, "labels": int(sum(e - s for s, e in segments)),
+             "intervention_segments": [[s, e] for s, e in segments] if gated else [],
+             "pre_intervention_steps": np.flatnonzero(pre).tolist(), "disagree_steps": int((dev > tau).sum()),
+             "steps": T, "expert_steps": int(acted.sum()), "return": res.total_return}
+    roll.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="policy", interface="scripted",
+                     success=res.success, seed=res.seed, tags=stats,
+                     extra={"action.expert": ea, "action.learner": la, "expert_acted": acted, "pre_intervention": pre})
+    return stats
+
+
+def concat_steps(parts: list[StepArrays]) -> StepArrays:
+    """Concatenates step arrays of several datasets (episode indices shifted, metas appended)."""
+    offsets = np.cumsum([0] + [len(p.metas) for p in parts])[:-1]
+    return StepArrays(obs=np.concatenate([p.obs for p in parts]), action=np.concatenate([p.action for p in parts]),
+                      episode=np.concatenate([p.episode + o for p, o in zip(parts, offsets)]),
+                      metas=[m for p in parts for m in p.metas])
+
+
+# ---- the run -------------------------------------------------------------------------------------------
+class DaggerRun:
+    """One run directory: config, buffers, round log; ``run()`` continues after the last finished round."""
+
+    def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None) -> None:
+        self.cfg, self.root = config, Path(root)
+        self.on_rollout = on_rollout  # test hook: called after each committed rollout
+        spec = env_spec(config.env)
+        self.risk = spec.risk
+        probe = make_env(config.env, **config.env_kwargs)
+        self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
+        make_expert(config.env, probe, config.expert)  # fail early: unknown expert
+        self.interface = getattr(make_expert(config.env, probe, config.expert), "interface", "scripted")
+        if config.gate != "none":  # a human gate fails here, before any work, with its one-line message
+            make_gate(config.gate, tau=config.tau, risk=self.risk)
+        self.info = dataset_info_for(config.env, probe, config.env_kwargs)
+        probe.close()
+
+    @classmethod
+    def resume(cls, root: str | Path, rounds: int | None = None, **kw: Any) -> "DaggerRun":
+        """Reopens RUNDIR with its saved config (``rounds`` may extend it)."""
+        path = Path(root) / "dagger.json"
+        if not path.is_file():
+            raise IlkitError(f"--resume {root}: no dagger.json there (not a DAgger run directory)")
+        cfg = DaggerConfig(**json.loads(path.read_text()))
+        if rounds is not None:
+            cfg.rounds = rounds
+        return cls(cfg, root, **kw)
+
+    # ---- bookkeeping ----
+    def finished_rounds(self) -> list[dict[str, Any]]:
+        """Rows of rounds.jsonl; a truncated last line (a kill while appending) is ignored."""
+        path = self.root / "rounds.jsonl"
+        rows = []
+        if path.is_file():
+            for line in path.read_text().splitlines():
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError:
+                    break
+        return [r for i, r in enumerate(rows) if r.get("round") == i]
+
+    def _commit_round(self, row: dict[str, Any]) -> None:
+        path = self.root / "rounds.jsonl"
+        good = "".join(json.dumps(r) + "\n" for r in self.finished_rounds())
+        if path.is_file() and path.read_text() != good:  # drop a torn tail before appending
+            path.write_text(good)
+        with open(path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        rows = self.finished_rounds()
+        keys = list(rows[0])
+        with open(self.root / "rounds.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        plot_rounds(rows, self.root / "success_vs_labels.png")
+
+    # ---- pieces ----
+    def demos(self) -> Dataset:
+        if self.cfg.data is not None:
+            return Dataset(self.cfg.data)
+        if self.cfg.init_run is not None:
+            from ilkit.policies.checkpoint import read_config
+
+            path = read_config(self.cfg.init_run).get("dataset", {}).get("path")
+            if path is None:
+                raise IlkitError(f"--init {self.cfg.init_run}: no training dataset recorded; pass --data DIR")
+            return Dataset(path)
+        root = self.root / "demos"
+        have = len(Dataset(root)) if (root / "meta" / "info.json").is_file() else 0
+        if have < self.cfg.demos:  # a kill during collection: add only what is missing, on new seeds
+            start = self.cfg.seed if have == 0 else max(m.seed or 0 for m in Dataset(root).episodes) + 1
+            collect(self.cfg.env, root, self.cfg.demos - have, seed=start, expert=self.cfg.expert,
+                    env_kwargs=self.cfg.env_kwargs, num_envs=self.cfg.num_envs)
+        return Dataset(root)
+
+    def committed(self, roll: Dataset, upto_round: int) -> list[dict[str, Any]]:
+        """Tags of committed rollouts with round <= ``upto_round`` (the last one per (round, seed))."""
+        seen: dict[tuple[int, int], dict[str, Any]] = {}
+        for m in roll.episodes:
+            if m.tags.get("round", 1 << 30) <= upto_round:
+                seen[(m.tags["round"], m.tags["rollout_seed"])] = m.tags
+        return list(seen.values())
+
+    def training_steps(self, demos: Dataset, corr: Dataset, roll: Dataset, upto_round: int) -> StepArrays:
+        parts = [demos.load_steps()]
+        idx = sorted(i for t in self.committed(roll, upto_round) for i in t["corrections"])
+        if idx:
+            parts.append(corr.load_steps(idx))
+        return concat_steps(parts)
+
+    def fit(self, steps: StepArrays, prev: Policy | None, round_index: int) -> Policy:
+        cfg = self.cfg
+        tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed + round_index, progress=False)
+        torch.manual_seed(cfg.seed + round_index)
+        if prev is not None and cfg.retrain == "finetune":
+            policy = prev  # keeps round 0's normalizer: the input scaling must not move under fine-tuned weights
+        else:
+            pcfg = policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
+                                     depth=cfg.depth, **({"execute": cfg.execute} if cfg.execute else {}))
+            policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
+        sources = np.array([m.source for m in steps.metas])[steps.episode]
+        windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
+        out = self.root / f"round_{round_index:03d}"
+        extra = {"dataset": {"path": str(self.root), "env_id": cfg.env, "episodes": len(steps.metas), "steps": int(len(steps.action))},
+                 "dagger": {"round": round_index, "sampler": cfg.sampler}}
+        train(policy, windows, tcfg, out, sampler=make_sampler(cfg.sampler, sources), extra=extra)
+        save_policy(policy, self.root, extra=extra)
+        return policy
+
+    def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
+        cfg = self.cfg
+
+        def make_agent(envs: list[gym.Env]) -> Any:
+            learner = PolicyAgent(policy, len(envs), execute=cfg.execute, seed=cfg.seed)
+            expert = ExpertAgent([make_expert(cfg.env, e, cfg.expert) for e in envs], envs[0].action_space)
+            if beta is None:
+                return GatedAgent(learner, expert, lambda: make_gate(cfg.gate, tau=cfg.tau, risk=self.risk,
+                                                                     recover_steps=cfg.recover_steps, discrete=self.discrete))
+            return MixtureAgent(learner, expert, beta)
+        return make_agent
+
+    def evaluate(self, policy: Policy) -> dict[str, float]:
+        """The learner alone on the eval seeds, with the expert watching (labels only, never acting)."""
+        cfg = self.cfg
+        res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
+                           list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
+        dev = np.concatenate([[action_deviation(a, b, self.discrete) for a, b in zip(r.extras["learner_action"], r.extras["expert_action"])] for r in res])
+        return {"success_rate": float(np.mean([r.success for r in res])), "mean_return": float(np.mean([r.total_return for r in res])),
+                "disagreement": float(np.mean(dev > cfg.tau))}
+
+    # ---- the loop ----
+    def run(self, progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+        """Runs (or continues) rounds 0..cfg.rounds; returns the round rows."""
+        cfg = self.cfg
+        self.root.mkdir(parents=True, exist_ok=True)
+        saved = self.root / "dagger.json"
+        if not saved.is_file():
+            tmp = saved.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(asdict(cfg), indent=2) + "\n")
+            os.replace(tmp, saved)
+        demos = self.demos()
+        corr, roll = _buffers(self.root, self.info)
+        rows = self.finished_rounds()
+        schedule = beta_schedule(cfg.beta)
+        for r in range(len(rows), cfg.rounds + 1):
+            prev = load_policy(self.root / f"round_{r - 1:03d}") if r > 0 else None
+            round_stats: list[dict[str, Any]] = []
+            beta = None
+            if r == 0 and cfg.init_run is not None:
+                policy = load_policy(cfg.init_run)
+                save_policy(policy, self.root / "round_000")
+            elif r == 0:
+                policy = self.fit(self.training_steps(demos, corr, roll, 0), None, 0)
+            else:
+                beta = None if cfg.gate != "none" else schedule(r)
+                seeds = [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.episodes_per_round)]
+                done = {t["rollout_seed"]: t for t in self.committed(roll, r) if t["round"] == r}
+                round_stats = [done[s] for s in seeds if s in done]
+                todo = [s for s in seeds if s not in done]
+
+                def on_episode(res: EpisodeResult) -> None:
+                    st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
+                                        interface=self.interface, tau=cfg.tau, discrete=self.discrete)
+                    round_stats.append(st)
+                    if self.on_rollout is not None:
+                        self.on_rollout(st)
+
+                if todo:
+                    run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(prev, beta), todo,
+                                 num_envs=cfg.num_envs, on_episode=on_episode)
+                policy = self.fit(self.training_steps(demos, corr, roll, r), prev, r)
+            ev = self.evaluate(policy)
+            corrections = sum(t["labels"] for t in self.committed(roll, r))
+            steps_r = sum(t["steps"] for t in round_stats)
+            row = {"round": r, "beta": beta, "gate": cfg.gate, "sampler": cfg.sampler,
+                   "demo_labels": demos.num_steps, "correction_labels": corrections, "expert_labels": demos.num_steps + corrections,
+                   **ev, "rollout_steps": steps_r,
+                   "rollout_disagreement": (sum(t["disagree_steps"] for t in round_stats) / steps_r) if steps_r else None,
+                   "expert_steps": sum(t["expert_steps"] for t in round_stats),
+                   "interventions": sum(len(t["intervention_segments"]) for t in round_stats) if cfg.gate != "none" else None}
+            self._commit_round(row)
+            rows.append(row)
+            if progress is not None:
+                progress(row)
+        return rows
+
+
+class _Schema:
+    """Duck-types the part of Dataset that ``policy_config_for`` reads (its ``info``)."""
+
+    def __init__(self, info: DatasetInfo) -> None:
+        self.info = info
+
+
+def plot_rounds(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Success rate (and disagreement) vs expert labels, one point per round."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [r["expert_labels"] for r in rows]
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    ax.plot(x, [r["success_rate"] for r in rows], "o-", label="success rate")
+    ax.plot(x, [r["disagreement"] for r in rows], "s--", label="disagreement", alpha=0.7)
+    ax.set_xlabel("expert labels")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

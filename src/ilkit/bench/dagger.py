@@ -1,0 +1,144 @@
+"""``ilkit bench dagger``: success and return vs expert labels for BC, DAgger and HG-DAgger.
+
+Per env: the expert on the evaluation seeds; BC trained on more and more demonstrations; DAgger
+(beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with the
+``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels the
+policy was trained on (demonstration steps + correction steps).
+
+Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
+success signal) with at most half the labels BC needs. When BC never reaches it, BC needs more than
+its largest budget L, and a method passes only if it gets there within L / 2 (a conservative test).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from ilkit.algos.bc import TrainConfig, train_on_dataset
+from ilkit.algos.dagger import DaggerConfig, DaggerRun
+from ilkit.collect.recorder import collect
+from ilkit.data.dataset import Dataset
+from ilkit.envs.registry import env_spec, make_env
+from ilkit.errors import IlkitError
+from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
+
+SAMPLERS = ("uniform", "balanced:0.5")
+FRACTION = 0.95
+
+
+@dataclass
+class BenchConfig:
+    """Budgets of one bench run (the defaults are what docs/BENCHMARKS.md reports)."""
+
+    policy: str = "mse"
+    bc_demos: Sequence[int] = (5, 10, 20, 40, 80)
+    init_demos: int = 5
+    rounds: int = 4
+    per_round: int = 5
+    steps: int = 1500
+    hidden: int = 128
+    depth: int = 2
+    eval_episodes: int = 40
+    tau: float = 0.3
+    seed: int = 0
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Options passed to every env (e.g. a short ``horizon`` for track in tests)."""
+
+    @classmethod
+    def quick(cls, seed: int = 0) -> "BenchConfig":
+        """A smoke-sized run (seconds), for tests; its numbers mean nothing."""
+        return cls(bc_demos=(2, 4), init_demos=2, rounds=1, per_round=1, steps=20, hidden=16, depth=1, eval_episodes=2, seed=seed)
+
+
+def resolvable(name: str) -> bool:
+    """True when ``name`` resolves to an env with a scripted expert that can be built here."""
+    try:
+        spec = env_spec(name)
+        make_env(name).close()
+    except Exception:  # noqa: BLE001 - an adapter missing its package is "not available", whatever it raises
+        return False
+    return spec.expert is not None
+
+
+def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
+    """All rows for one env."""
+    kw = cfg.env_kwargs
+    ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
+    common = {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
+    rows: list[dict[str, Any]] = []
+    demos = root / "demos"
+    collect(env, demos, max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
+    ds = Dataset(demos)
+    tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed, progress=False)
+    for n in cfg.bc_demos:
+        pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth)
+        rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
+        rows.append({**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
+                     "expert_labels": sum(m.length for m in ds.episodes[:n]), "success_rate": rep.success_rate, "mean_return": rep.mean_return})
+    init = root / "init"
+    collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
+    for method, gate in (("dagger", "none"), ("hg-dagger", "auto")):
+        for sampler in SAMPLERS:
+            dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
+                                beta="constant:0", gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, seed=cfg.seed, env_kwargs=kw)
+            for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
+                rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
+                             "expert_labels": r["expert_labels"], "success_rate": r["success_rate"], "mean_return": r["mean_return"]})
+    return rows
+
+
+def labels_to_reach(rows: list[dict[str, Any]], use_success: bool) -> int | None:
+    """Fewest expert labels at which a curve reaches FRACTION of the expert (None: never)."""
+    hits = []
+    for r in rows:
+        if use_success:
+            ok = r["success_rate"] >= FRACTION * r["expert_success_rate"]
+        else:  # returns can be negative: "95% of the way" from the worst row to the expert's return
+            lo = min(x["mean_return"] for x in rows)
+            ok = r["mean_return"] - lo >= FRACTION * (r["expert_mean_return"] - lo)
+        if ok:
+            hits.append(r["expert_labels"])
+    return min(hits) if hits else None
+
+
+def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Pass/fail per (env, method, sampler) against the target."""
+    out = []
+    for env in dict.fromkeys(r["env"] for r in rows):
+        er = [r for r in rows if r["env"] == env]
+        use_success = er[0]["expert_success_rate"] > 0
+        bc = [r for r in er if r["method"] == "bc"]
+        bc_need = labels_to_reach(bc, use_success)
+        budget = bc_need if bc_need is not None else max(r["expert_labels"] for r in bc)
+        for method in ("dagger", "hg-dagger"):
+            for sampler in SAMPLERS:
+                curve = [r for r in er if r["method"] == method and r["sampler"] == sampler]
+                need = labels_to_reach(curve, use_success)
+                ok = need is not None and need <= budget / 2
+                bc_txt = f"BC needs {bc_need}" if bc_need is not None else f"BC never reached it within {budget}"
+                out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need, "pass": ok,
+                            "line": f"{env} {method} {sampler}: reaches {FRACTION:.0%} of expert {'success' if use_success else 'return'} "
+                                    f"with {need if need is not None else 'never'} labels; {bc_txt}: {'PASS' if ok else 'FAIL'}"})
+    return out
+
+
+def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None) -> tuple[list[dict], list[dict], list[str]]:
+    """Rows, verdicts, and the env names skipped because they do not resolve here."""
+    use = [e for e in envs if resolvable(e)]
+    skipped = [e for e in envs if e not in use]
+    if not use:
+        raise IlkitError(f"bench dagger: none of the envs {', '.join(envs)} is available here")
+    tmp = tempfile.TemporaryDirectory() if workdir is None else None
+    root = Path(tmp.name if tmp else workdir)
+    rows: list[dict[str, Any]] = []
+    for env in use:
+        rows += run_env(env, cfg, root / env.replace("/", "_"))
+    if tmp is not None:
+        tmp.cleanup()
+    return rows, verdicts(rows), skipped
+
+

@@ -1,0 +1,104 @@
+"""``ilkit/Track-v0``: follow a long winding road; the env where compounding error is measured.
+
+The road's centre line x_c(t) bends left and right (a sum of sinusoids with per-episode phases and
+amplitudes). The car moves one step along the road per env step; the action is its lateral velocity::
+
+    x[t+1] = x[t] + DT * clip(a[t], -1, 1)        e[t] = x[t] - x_c(t)   (lateral error)
+
+Observation (float32, 2): lateral error e[t], road slope c(t) = (x_c(t+1) - x_c(t)) / DT.
+Reward: -e[t+1]^2 per step (the tracking cost); the episode lasts exactly ``horizon`` steps (truncated),
+and succeeds when |e| stayed within the lane (``LANE``) the whole way.
+
+Why compounding shows up here: the expert is exact, starts on the centre line and stays on it, so
+every state it demonstrates has e = 0. A learner trained on those states learns the feed-forward part
+(a = c) with some per-step error eps (a finite network fitted on finite data), but has never seen
+e != 0: how it reacts to a lateral error is whatever its initialisation left there, nothing taught it
+to steer back. Its errors add up, e grows with t, and the total cost grows faster than T. A learner
+trained on its own states (DAgger) is shown the correction -K e and keeps e bounded, so its cost grows
+like T. (Noisy demonstrations or random start offsets would show BC some corrections; that is the
+DART remedy, deliberately not part of this env.)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+DT = 0.1
+LANE = 0.5  # half width of the lane counted as success
+FREQS = np.array([0.3, 0.7, 1.3])  # rad/s of the road's bends
+AMPS = np.array([0.8, 0.35, 0.15])  # max slope sum(A * w) = 0.68 < 1: the expert can always follow
+GAIN = 5.0  # expert feedback gain: halves the lateral error every step
+
+
+class TrackEnv(gym.Env):
+    """A road of ``horizon`` steps; see the module docstring."""
+
+    metadata = {"render_modes": [], "render_fps": int(1 / DT)}
+
+    def __init__(self, render_mode: str | None = None, horizon: int = 200) -> None:
+        if render_mode is not None:
+            raise ValueError("ilkit/Track-v0 has no render modes")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        self.horizon = int(horizon)
+        high = np.array([10.0, 2.0], np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self._phase = np.zeros(3)
+        self._amp = AMPS.copy()
+        self._x = 0.0
+        self._t = 0
+        self._max_err = 0.0
+
+    def centre(self, t: float) -> float:
+        """Road centre x_c at step t."""
+        return float(np.sum(self._amp * np.sin(FREQS * t * DT + self._phase)))
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        rng = self.np_random
+        self._phase = rng.uniform(0, 2 * np.pi, size=3)
+        self._amp = AMPS * rng.uniform(0.6, 1.0, size=3)
+        self._t = 0
+        self._x = self.centre(0)
+        self._max_err = 0.0
+        return self._obs(), {"lateral_error": 0.0}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        self._x = float(np.clip(self._x + DT * a, -8.0, 8.0))
+        self._t += 1
+        err = self._x - self.centre(self._t)
+        self._max_err = max(self._max_err, abs(err))
+        truncated = self._t >= self.horizon
+        info = {"lateral_error": err, "cost": err * err}
+        if truncated:
+            info["is_success"] = bool(self._max_err <= LANE)
+        return self._obs(), -err * err, False, truncated, info
+
+    def _obs(self) -> np.ndarray:
+        xc = self.centre(self._t)
+        slope = (self.centre(self._t + 1) - xc) / DT
+        return np.array([self._x - xc, slope], np.float32)
+
+
+class TrackExpert:
+    """Feedback controller: a = c - GAIN * (x - x_c), i.e. feed-forward on the slope plus a correction."""
+
+    name = "track-scripted"
+    kind = "scripted"
+    interface = "scripted"
+
+    def __init__(self, env: Any = None, gain: float = GAIN) -> None:
+        self.gain = gain
+
+    def reset(self, *, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        err, slope = (float(v) for v in np.asarray(obs).reshape(-1)[:2])
+        return np.array([np.clip(slope - self.gain * err, -1.0, 1.0)], np.float32)

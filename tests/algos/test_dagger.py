@@ -1,0 +1,153 @@
+"""DAgger: beta schedules, the mixture rollout, expert labels, intervention records, resume after a kill."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from ilkit.algos.dagger import (DaggerConfig, DaggerRun, beta_schedule, intervention_segments, pre_intervention_flags,
+                                record_rollout)
+from ilkit.data import Dataset
+from ilkit.data.normalizer import Normalizer
+from ilkit.envs.registry import make_env, make_expert
+from ilkit.envs.track import TrackExpert
+from ilkit.errors import IlkitError
+from ilkit.execute.mixture import MixtureAgent
+from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
+from ilkit.policies.config import PolicyConfig
+from ilkit.policies.policy import build_policy
+
+TINY = dict(steps=20, batch_size=32, hidden=16, depth=1, eval_episodes=2, num_envs=4, env_kwargs={"horizon": 15})
+
+
+def test_beta_schedules():
+    assert [beta_schedule("constant:0.3")(i) for i in (1, 5)] == [0.3, 0.3]
+    assert [beta_schedule("linear:4")(i) for i in (1, 2, 4, 6)] == [0.75, 0.5, 0.0, 0.0]
+    assert beta_schedule("exponential:0.5")(3) == pytest.approx(0.125)
+    for bad in ("constant:2", "linear:0", "exponential:-1", "cosine:1", "constant"):
+        with pytest.raises(IlkitError, match="--beta"):
+            beta_schedule(bad)
+
+
+def tiny_track_policy():
+    cfg = PolicyConfig(head="mse", obs_shape=(2,), action_dim=1, hidden=8, depth=1)
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    norm = Normalizer.fit({"observation.state": rng.normal(size=(50, 2)), "action": rng.uniform(-1, 1, (50, 1))},
+                          {"observation.state": "mean_std", "action": "min_max"})
+    return build_policy(cfg, norm)
+
+
+def mixture_rollouts(beta, seeds):
+    policy = tiny_track_policy()
+
+    def make_agent(envs):
+        return MixtureAgent(PolicyAgent(policy, len(envs)), ExpertAgent([make_expert("track", e) for e in envs], envs[0].action_space), beta)
+
+    return run_episodes(lambda: make_env("track", horizon=100), make_agent, seeds, num_envs=len(seeds))
+
+
+def test_mixture_uses_the_expert_with_probability_beta_and_records_labels():
+    res = mixture_rollouts(0.3, list(range(6)))
+    acted = np.concatenate([r.extras["expert_acted"] for r in res])
+    assert len(acted) == 600 and abs(acted.mean() - 0.3) < 0.06
+    expert = TrackExpert()
+    for r in res:
+        labels = np.stack([expert.act(o) for o in r.obs])
+        np.testing.assert_allclose(r.extras["expert_action"], labels, atol=1e-6)  # the expert's label at every visited state
+        ex = r.extras["expert_acted"]
+        np.testing.assert_allclose(r.actions[ex], r.extras["expert_action"][ex])
+        np.testing.assert_allclose(r.actions[~ex], r.extras["learner_action"][~ex])
+    again = mixture_rollouts(0.3, list(range(6)))  # seeded: the same coin flips
+    assert all(np.array_equal(a.extras["expert_acted"], b.extras["expert_acted"]) for a, b in zip(res, again))
+    assert mixture_rollouts(0.0, [0])[0].extras["expert_acted"].sum() == 0
+
+
+def test_intervention_segments_and_pre_intervention_tags():
+    flags = np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 1, 0], bool)
+    segs = intervention_segments(flags)
+    assert segs == [(3, 5), (9, 12)]
+    assert np.flatnonzero(pre_intervention_flags(segs, 13, 2)).tolist() == [1, 2, 7, 8]
+    assert np.flatnonzero(pre_intervention_flags([(1, 3), (4, 6)], 8, 3)).tolist() == [0, 3]  # never inside an intervention
+
+
+def test_record_rollout_writes_only_expert_segments_with_exact_tags(tmp_path):
+    run = DaggerRun(DaggerConfig(env="track", gate="auto", **TINY), tmp_path / "run")
+    from ilkit.algos.dagger import _buffers
+
+    corr, roll = _buffers(tmp_path / "run", run.info)
+    T = 13
+    acted = np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 1, 0], bool)
+    obs = np.arange(T * 2, dtype=np.float32).reshape(T, 2)
+    ea, la = np.full((T, 1), 0.5, np.float32), np.full((T, 1), -0.5, np.float32)
+    res = EpisodeResult(index=0, seed=42, obs=obs, actions=np.where(acted[:, None], ea, la), rewards=np.zeros(T, np.float32),
+                        terminated=np.zeros(T, bool), truncated=np.eye(1, T, T - 1, dtype=bool)[0], info={},
+                        extras={"expert_action": ea, "learner_action": la, "expert_acted": acted})
+    st = record_rollout(res, corr, roll, round_index=1, gated=True, pre_steps=2, interface="scripted", tau=0.3, discrete=False)
+    assert st["intervention_segments"] == [[3, 5], [9, 12]] and st["labels"] == 5 and st["pre_intervention_steps"] == [1, 2, 7, 8]
+    assert [(m.source, m.length, m.tags["intervention_start"], m.tags["intervention_end"]) for m in corr.episodes] == [
+        ("intervention", 2, 3, 5), ("intervention", 3, 9, 12)]
+    ep = corr.load_episode(1)
+    np.testing.assert_array_equal(ep.obs, obs[9:12])
+    np.testing.assert_array_equal(ep.action, ea[9:12])
+    rec = roll.load_episode(0)
+    assert rec.meta.tags["corrections"] == [0, 1] and rec.meta.source == "policy"
+    assert np.flatnonzero(rec.extra["pre_intervention"][:, 0]).tolist() == [1, 2, 7, 8]
+    np.testing.assert_array_equal(rec.extra["expert_acted"][:, 0], acted)
+
+
+def test_dagger_round_labels_are_the_experts_at_visited_states(tmp_path):
+    rows = DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=3, **TINY), tmp_path / "run").run()
+    assert [r["round"] for r in rows] == [0, 1] and rows[1]["expert_labels"] == rows[0]["expert_labels"] + 45
+    corr = Dataset(tmp_path / "run" / "corrections")
+    assert [m.source for m in corr.episodes] == ["policy"] * 3
+    expert = TrackExpert()
+    for ep in corr.iter_episodes():
+        np.testing.assert_allclose(ep.action, np.stack([expert.act(o) for o in ep.obs]), atol=1e-6)
+        assert not ep.extra["expert_acted"].any()  # beta = 0: the learner executed every step
+    assert (tmp_path / "run" / "success_vs_labels.png").stat().st_size > 0
+    assert len((tmp_path / "run" / "rounds.csv").read_text().splitlines()) == 3
+
+
+class Kill(Exception):
+    pass
+
+
+def test_resume_after_a_kill_mid_round_gives_the_same_rounds_and_no_duplicates(tmp_path):
+    cfg = DaggerConfig(env="track", demos=2, rounds=3, episodes_per_round=3, gate="auto", tau=0.05, **TINY)
+    seen = []
+
+    def kill_in_round_2(st):
+        seen.append(st)
+        if st["round"] == 2 and sum(s["round"] == 2 for s in seen) == 2:
+            raise Kill
+
+    root = tmp_path / "run"
+    with pytest.raises(Kill):
+        DaggerRun(cfg, root, on_rollout=kill_in_round_2).run()
+    with open(root / "rounds.jsonl", "a") as f:
+        f.write('{"round": 2, "tru')  # a torn line from a kill while committing
+    assert len(DaggerRun.resume(root).finished_rounds()) == 2
+    rows = DaggerRun.resume(root).run()
+    assert [r["round"] for r in rows] == [0, 1, 2, 3]
+    lines = (root / "rounds.jsonl").read_text().splitlines()
+    assert [json.loads(x)["round"] for x in lines] == [0, 1, 2, 3]
+    roll = Dataset(root / "rollouts")
+    keys = [(m.tags["round"], m.tags["rollout_seed"]) for m in roll.episodes]
+    assert len(keys) == len(set(keys)) == 9  # 3 rounds x 3 rollouts, the 2 committed before the kill not redone
+    assert sum(len(m.tags["intervention_segments"]) for m in roll.episodes) > 0
+    listed = [i for m in roll.episodes for i in m.tags["corrections"]]
+    assert len(listed) == len(set(listed)) == len(Dataset(root / "corrections"))
+    assert rows[-1]["correction_labels"] == sum(m.length for m in Dataset(root / "corrections").episodes)
+
+
+def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
+    with pytest.raises(IlkitError, match="teleop device"):
+        DaggerRun(DaggerConfig(env="track", gate="human", **TINY), tmp_path / "h")
+    assert not (tmp_path / "h").exists()
+    for bad in (dict(retrain="warm"), dict(gate="robot"), dict(beta="linear:-1")):
+        with pytest.raises(IlkitError):
+            DaggerConfig(env="track", **bad)
+    with pytest.raises(IlkitError, match="dagger.json"):
+        DaggerRun.resume(tmp_path)

@@ -1,0 +1,60 @@
+"""The auto gate on hand-made trajectories; the human gate's error; the fork risk predicate."""
+
+import numpy as np
+import pytest
+
+from ilkit.collect.gates import AutoGate, Gate, action_deviation, make_gate
+from ilkit.envs.fork import fork_risk
+from ilkit.errors import IlkitError
+
+
+def run_gate(gate, learner, expert, risky=None):
+    risky = risky or [False] * len(learner)
+    gate.risk = (lambda obs: bool(obs[0])) if any(risky) else None
+    return [gate.update(np.array([float(r)]), np.array([a]), np.array([b])) for a, b, r in zip(learner, expert, risky)]
+
+
+def test_takes_over_on_deviation_and_hands_back_after_recovery():
+    g = AutoGate(tau=0.3, recover_steps=3)
+    assert isinstance(g, Gate)
+    #          agree agree  dev   dev  agree agree agree agree
+    learner = [0.0, 0.1, 1.0, 0.9, 0.0, 0.0, 0.0, 0.0]
+    expert = [0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0]
+    assert run_gate(g, learner, expert) == [False, False, True, True, True, True, False, False]
+
+
+def test_a_new_deviation_while_recovering_restarts_the_count():
+    g = AutoGate(tau=0.3, recover_steps=2)
+    learner = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    assert run_gate(g, learner, [0.0] * 6) == [True, True, True, True, False, False]
+
+
+def test_risk_predicate_takes_over_even_when_actions_agree():
+    g = AutoGate(tau=0.3, recover_steps=1)
+    out = run_gate(g, [0.0] * 5, [0.0] * 5, risky=[False, True, True, False, False])
+    assert out == [False, True, True, False, False]
+
+
+def test_reset_returns_control_to_the_learner():
+    g = AutoGate(tau=0.1)
+    assert g.update(np.zeros(1), np.ones(1), np.zeros(1))
+    g.reset()
+    assert not g.update(np.zeros(1), np.zeros(1), np.zeros(1))
+
+
+def test_discrete_deviation_counts_different_choices():
+    assert action_deviation(np.array([2]), np.array([2]), discrete=True) == 0.0
+    assert action_deviation(np.array([1]), np.array([3]), discrete=True) == 1.0
+
+
+def test_human_gate_says_no_device_in_one_line():
+    with pytest.raises(IlkitError, match="no.*teleop|teleop device") as e:
+        make_gate("human", tau=0.3, risk=None)
+    assert "\n" not in str(e.value)
+
+
+def test_fork_risk_fires_near_obstacle_and_edge_only():
+    assert fork_risk(np.array([0.0, 0.0, 0.0, 1.0, 0.0, 5.0])) is False
+    assert fork_risk(np.array([0.0, 4.5, 0.0, 1.0, 0.1, 0.5])) is True
+    assert fork_risk(np.array([1.7, 3.0, 0.0, 1.0, -1.7, 2.0])) is True
+    assert fork_risk(np.array([1.0, 5.0, 0.0, 1.0, -1.0, 0.0])) is False  # the expert's passing distance
