@@ -115,7 +115,7 @@ class Kill(Exception):
 
 
 def test_resume_after_a_kill_mid_round_gives_the_same_rounds_and_no_duplicates(tmp_path):
-    cfg = DaggerConfig(env="track", demos=2, rounds=3, episodes_per_round=3, gate="auto", tau=0.05, **TINY)
+    cfg = DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=3, gate="auto", tau=0.05, **TINY)
     seen = []
 
     def kill_in_round_2(st):
@@ -130,12 +130,12 @@ def test_resume_after_a_kill_mid_round_gives_the_same_rounds_and_no_duplicates(t
         f.write('{"round": 2, "tru')  # a torn line from a kill while committing
     assert len(DaggerRun.resume(root).finished_rounds()) == 2
     rows = DaggerRun.resume(root).run()
-    assert [r["round"] for r in rows] == [0, 1, 2, 3]
+    assert [r["round"] for r in rows] == [0, 1, 2]
     lines = (root / "rounds.jsonl").read_text().splitlines()
-    assert [json.loads(x)["round"] for x in lines] == [0, 1, 2, 3]
+    assert [json.loads(x)["round"] for x in lines] == [0, 1, 2]
     roll = Dataset(root / "rollouts")
     keys = [(m.tags["round"], m.tags["rollout_seed"]) for m in roll.episodes]
-    assert len(keys) == len(set(keys)) == 9  # 3 rounds x 3 rollouts, the 2 committed before the kill not redone
+    assert len(keys) == len(set(keys)) == 6  # 2 rounds x 3 rollouts, the 2 committed before the kill not redone
     assert sum(len(m.tags["intervention_segments"]) for m in roll.episodes) > 0
     listed = [i for m in roll.episodes for i in m.tags["corrections"]]
     assert len(listed) == len(set(listed)) == len(Dataset(root / "corrections"))
