@@ -266,6 +266,9 @@ def bench_compounding(
 def bench_dagger(
     envs: str = typer.Option("fork,lunarlander,metaworld/reach-v3", "--envs", help="Comma-separated ENV names (names that do not resolve are skipped)."),
     quick: bool = typer.Option(False, "--quick", help="Tiny sizes (a smoke run, not a measurement)."),
+    policy: str = typer.Option("mse", "--policy", help="Head name for every method."),
+    bc_demos: str = typer.Option("5,10,20,40,80", "--bc-demos", help="Comma-separated demo counts of the BC curve."),
+    init_demos: int = typer.Option(5, "--init-demos", help="Demonstrations DAgger and HG-DAgger start from."),
     seed: int = typer.Option(0, "--seed"),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -273,7 +276,12 @@ def bench_dagger(
     from ilkit.bench.dagger import BenchConfig, run_bench
     from ilkit.eval.report import table
 
-    rows, verdicts, skipped = run_bench([e for e in envs.split(",") if e], BenchConfig.quick(seed) if quick else BenchConfig(seed=seed))
+    try:
+        demos = tuple(int(n) for n in bc_demos.split(","))
+    except ValueError:
+        raise IlkitError(f"--bc-demos {bc_demos!r}: expected integers separated by commas") from None
+    cfg = BenchConfig.quick(seed) if quick else BenchConfig(seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos)
+    rows, verdicts, skipped = run_bench([e for e in envs.split(",") if e], cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
     _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped}, json_out, "\n".join(lines))
