@@ -1,1 +1,1 @@
-"""Benchmarks behind ``ilkit bench``: one module per benchmark."""
+"""Benchmarks behind ``ilkit bench``: one module per benchmark; each returns rows and prints a table or one JSON line last."""
