@@ -40,6 +40,7 @@ def collect(
     expert: str = typer.Option("scripted", "--expert", help="Who demonstrates: scripted."),
     seed: int = typer.Option(0, "--seed", help="First env seed; episode i uses seed+i."),
     keep: str = typer.Option("success", "--keep", help="success: keep successful episodes only; all: keep failures too."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (1 = in this process)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -47,7 +48,10 @@ def collect(
     from ilkit.collect import collect as run_collect
     from ilkit.envs.registry import parse_env_kwargs
 
-    rep = run_collect(env, out, episodes, seed=seed, expert=expert, keep=keep, env_kwargs=parse_env_kwargs(env_kwargs))
+    if num_envs < 1:
+        raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
+    rep = run_collect(env, out, episodes, seed=seed, expert=expert, keep=keep, env_kwargs=parse_env_kwargs(env_kwargs),
+                      num_envs=num_envs, parallel=num_envs > 1)
     obj = {"dataset": str(rep.dataset), "kept": rep.kept, "attempts": rep.attempts, "successes": rep.successes}
     _out(obj, json_out, f"collected {rep.kept} episodes into {rep.dataset} ({rep.attempts} attempts, {rep.successes} successful)")
 
@@ -110,7 +114,7 @@ def eval_cmd(
     episodes: int = typer.Option(50, "--episodes"),
     seed: int = typer.Option(1000, "--seed", help="Episode i uses env seed seed+i (same seeds for policy and expert)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, ensemble:m, blend:M."),
-    num_envs: int = typer.Option(16, "--num-envs", help="Envs stepped together (batched policy queries)."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (Gymnasium AsyncVectorEnv); 1 = in this process."),
     video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes as .mp4 or .gif."),
     video_episodes: int = typer.Option(3, "--video-episodes"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
@@ -126,6 +130,9 @@ def eval_cmd(
     render = video_episodes if video else 0
     if episodes < 1:
         raise IlkitError(f"--episodes must be >= 1, got {episodes}")
+    if num_envs < 1:
+        raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
+    parallel = num_envs > 1
     if expert is not None:
         if run is not None:
             raise IlkitError("give either a RUN directory or --expert, not both")
@@ -134,7 +141,7 @@ def eval_cmd(
         if execute is not None:
             raise IlkitError("--execute applies to policies; an expert acts one step at a time")
         report, results = evaluate_expert(env, episodes, seed=seed, expert=expert, num_envs=num_envs,
-                                          render_episodes=render, env_kwargs=kwargs)
+                                          render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     else:
         if run is None:
             raise IlkitError("give a RUN directory (from ilkit train) or --expert scripted --env ENV")
@@ -146,7 +153,7 @@ def eval_cmd(
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
         report, results = evaluate_policy(pol, env, episodes, seed=seed, execute=execute, num_envs=num_envs,
-                                          render_episodes=render, env_kwargs=kwargs)
+                                          render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     if video:
         from ilkit.envs.registry import make_env
         from ilkit.eval.video import save_video

@@ -46,11 +46,12 @@ class CollectReport:
 
 def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, expert: str = "scripted",
             keep: str = "success", env_kwargs: dict[str, Any] | None = None, num_envs: int = 8,
-            max_attempts: int | None = None) -> CollectReport:
+            max_attempts: int | None = None, parallel: bool = False) -> CollectReport:
     """Appends ``episodes`` expert episodes to dataset ``out`` (created if missing).
 
     ``keep="success"`` keeps only successful episodes when the env reports success (failures are
     retried with the next seed); ``keep="all"`` keeps failures too, with ``success: false``.
+    ``parallel=True`` runs the ``num_envs`` envs in worker processes (same episodes).
     """
     if keep not in ("success", "all"):
         raise IlkitError(f"--keep {keep!r}: use success or all")
@@ -85,7 +86,8 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
             experts.extend(make_expert(env_name, e, expert) for e in envs)
             return ExpertAgent(experts, envs[0].action_space)
 
-        run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=record)
+        run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=record,
+                     parallel=parallel)
         attempts += len(batch)
     if kept < episodes:
         raise IlkitError(f"collect {env_name}: kept only {kept} of {episodes} episodes after {attempts} attempts (try --keep all)")

@@ -6,6 +6,7 @@ Any other registered Gymnasium id also works (without an expert).
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -37,12 +38,27 @@ def _fork_expert(env: gym.Env) -> Any:
     return ForkExpert(env)
 
 
+def _lazy(module: str, attr: str) -> Callable[..., Any]:
+    """``module.attr`` imported on first call: optional packages load only for the envs that use them."""
+    def call(*args: Any, **kwargs: Any) -> Any:
+        return getattr(importlib.import_module(module), attr)(*args, **kwargs)
+
+    return call
+
+
 ENVS: dict[str, EnvSpec] = {
     "fork": EnvSpec("fork", _gym_maker("ilkit/Fork-v0"), _fork_expert),
     "fork-discrete": EnvSpec("fork-discrete", _gym_maker("ilkit/ForkDiscrete-v0"), _fork_expert),
+    "lunarlander": EnvSpec("lunarlander", _lazy("ilkit.envs.lunarlander", "make_lunarlander"),
+                           _lazy("ilkit.envs.lunarlander", "LunarLanderExpert"), {"continuous": False}),
+    "lunarlander-continuous": EnvSpec("lunarlander-continuous", _lazy("ilkit.envs.lunarlander", "make_lunarlander"),
+                                      _lazy("ilkit.envs.lunarlander", "LunarLanderExpert"), {"continuous": True}),
+    "pusht": EnvSpec("pusht", _lazy("ilkit.envs.pusht", "make_pusht")),  # no scripted expert (see envs/pusht.py)
 }
 # prefix -> function(rest_of_name) -> EnvSpec, e.g. "metaworld/" -> spec for "push-v3"
-PREFIXES: dict[str, Callable[[str], EnvSpec]] = {}
+PREFIXES: dict[str, Callable[[str], EnvSpec]] = {
+    "metaworld/": _lazy("ilkit.envs.metaworld", "spec_for"),
+}
 
 
 def env_spec(name: str) -> EnvSpec:

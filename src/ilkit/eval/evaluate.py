@@ -62,8 +62,11 @@ def summarize(results: list[EpisodeResult], env: str, agent: str, seed: int) -> 
 
 def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: str | None = None,
                     num_envs: int = 16, render_episodes: int = 0, env_kwargs: dict[str, Any] | None = None,
-                    ) -> tuple[EvalReport, list[EpisodeResult]]:
-    """Runs ``episodes`` seeded episodes (seeds seed..seed+N-1) of ``policy``."""
+                    parallel: bool = False) -> tuple[EvalReport, list[EpisodeResult]]:
+    """Runs ``episodes`` seeded episodes (seeds seed..seed+N-1) of ``policy``.
+
+    ``num_envs`` envs run together (batched policy queries); ``parallel=True`` puts each in its own process.
+    """
     env_kwargs = env_kwargs or {}
     render_mode = "rgb_array" if render_episodes else None
     probe = make_env(env, **env_kwargs)
@@ -77,7 +80,8 @@ def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: 
 
     start = time.perf_counter()
     results = run_episodes(lambda: make_env(env, render_mode=render_mode, **env_kwargs), make_agent,
-                           list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes)
+                           list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes,
+                           parallel=parallel)
     report = summarize(results, env, f"policy:{policy.config.head}", seed)
     ctrl = agents[0].controller
     report.wall_seconds = time.perf_counter() - start
@@ -89,7 +93,8 @@ def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: 
 
 
 def evaluate_expert(env: str, episodes: int, *, seed: int = 0, expert: str = "scripted", num_envs: int = 16,
-                    render_episodes: int = 0, env_kwargs: dict[str, Any] | None = None) -> tuple[EvalReport, list[EpisodeResult]]:
+                    render_episodes: int = 0, env_kwargs: dict[str, Any] | None = None,
+                    parallel: bool = False) -> tuple[EvalReport, list[EpisodeResult]]:
     """The same report for the env's expert on the same seeds."""
     env_kwargs = env_kwargs or {}
     render_mode = "rgb_array" if render_episodes else None
@@ -99,7 +104,8 @@ def evaluate_expert(env: str, episodes: int, *, seed: int = 0, expert: str = "sc
 
     start = time.perf_counter()
     results = run_episodes(lambda: make_env(env, render_mode=render_mode, **env_kwargs), make_agent,
-                           list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes)
+                           list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes,
+                           parallel=parallel)
     report = summarize(results, env, f"expert:{expert}", seed)
     report.wall_seconds = time.perf_counter() - start
     return report, results

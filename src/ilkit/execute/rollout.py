@@ -104,15 +104,22 @@ def run_episodes(
     render_episodes: int = 0,
     max_steps: int | None = None,
     on_episode: Callable[[EpisodeResult], None] | None = None,
+    parallel: bool = False,
 ) -> list[EpisodeResult]:
     """Runs one episode per seed, ``num_envs`` at a time in lockstep; returns them in seed order.
 
     ``make_agent`` gets the env instances (experts bind to them). ``agent_seeds`` seed each episode's
     agent state (an expert's random choices); default: the env seed + 10_000. Episodes with index <
     ``render_episodes`` keep their rendered frames. ``on_episode`` is called as each one finishes.
+    ``parallel=True`` steps each env in its own process (``ilkit.execute.vector``) with the same
+    results; ``make_agent`` then gets one main-process env repeated, to read properties from, not to step.
     """
     n = len(seeds)
     agent_seeds = list(agent_seeds) if agent_seeds is not None else [s + 10_000 for s in seeds]
+    if parallel and n > 0:
+        from ilkit.execute.vector import run_episodes_parallel
+
+        return run_episodes_parallel(make_env, make_agent, seeds, agent_seeds, num_envs, render_episodes, max_steps, on_episode)
     envs = [make_env() for _ in range(max(1, min(num_envs, n)))]
     agent = make_agent(envs)
     slot_episode = [-1] * len(envs)  # episode index running in each slot

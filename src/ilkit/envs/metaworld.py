@@ -1,0 +1,147 @@
+"""``metaworld/<task>``: every Meta-World v3 task, seeded per episode, with its scripted expert.
+
+Built with ``gym.make('Meta-World/MT1', env_name=task, seed=0)``. Out of the box that env ignores
+``reset(seed=...)`` (``SawyerXYZEnv.reset`` drops the seed) and picks one of 50 goals fixed at
+construction with an RNG that carries over from episode to episode, so the same seed does not give the
+same episode. This adapter makes seeding reproducible: ``reset(seed=s)`` reseeds the env's RNG and lets
+the task draw a fresh object/goal placement from it (Meta-World's own ``seeded_rand_vec`` mode, with the
+task's rejection sampling intact). Every seed is its own placement, so demos (seeds 0..N-1) and
+evaluation (seeds 1000..) never share a goal.
+
+Observation (float32, 39): hand xyz, gripper opening, object poses, the previous frame's copy, goal xyz.
+Action (4): hand delta xyz and gripper effort in [-1, 1]. ``info["is_success"]`` is Meta-World's
+``info["success"]`` reached at any step of the episode; the episode ends on success unless
+``end_on_success=False``; the step limit is 500 (Meta-World's ``max_path_length``).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from ilkit.envs.optional import require
+from ilkit.envs.registry import EnvSpec
+from ilkit.errors import IlkitError
+
+MAX_STEPS = 500
+CAMERA = "corner2"
+RENDER_SIZE = 160  # MuJoCo renders in software here (~0.25 s a frame at this size): keep frames small
+
+
+def _import_metaworld(env: str) -> Any:
+    # MuJoCo picks its GL backend at import; without a display only EGL works (software llvmpipe is fine).
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        os.environ["MUJOCO_GL"] = "egl"
+    return require("metaworld", "metaworld", env)
+
+
+def tasks() -> list[str]:
+    """All Meta-World v3 task names (``push-v3``, ...)."""
+    mw = _import_metaworld("metaworld/<task>")
+    return sorted(mw.env_dict.ALL_V3_ENVIRONMENTS)
+
+
+def _find_wrapper(env: gym.Env, name: str) -> gym.Env:
+    while not type(env).__name__ == name:
+        if not hasattr(env, "env"):
+            raise IlkitError(f"Meta-World env has no {name} wrapper (metaworld version changed?)")
+        env = env.env
+    return env
+
+
+class MetaWorldEnv(gym.Wrapper):
+    """One Meta-World task with reproducible per-seed placements and ``info['is_success']``."""
+
+    def __init__(self, task: str, render_mode: str | None = None, end_on_success: bool = True,
+                 max_steps: int = MAX_STEPS, camera: str = CAMERA, size: int = RENDER_SIZE) -> None:
+        _import_metaworld(f"metaworld/{task}")
+        if not 1 <= max_steps <= MAX_STEPS:
+            raise IlkitError(f"metaworld/{task}: max_steps must be in [1, {MAX_STEPS}] (Meta-World's limit), got {max_steps}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.make("Meta-World/MT1", env_name=task, seed=0, render_mode=render_mode, camera_name=camera,
+                           width=size, height=size, terminate_on_success=bool(end_on_success),
+                           max_episode_steps=int(max_steps), disable_env_checker=True)
+        super().__init__(env)
+        self.task = task
+        self.end_on_success = bool(end_on_success)
+        base = env.unwrapped
+        selector = _find_wrapper(env, "RandomTaskSelectWrapper")
+        selector.toggle_sample_tasks_on_reset(False)
+        base.set_task(selector.tasks[0])  # fully observable (goal in the observation), task data set
+        base._freeze_rand_vec = False  # draw a placement at every reset ...
+        base.seeded_rand_vec = True  # ... from the env's own seeded RNG (not the global numpy one)
+        space = base.sawyer_observation_space
+        self.observation_space = gym.spaces.Box(space.low.astype(np.float32), space.high.astype(np.float32), dtype=np.float32)
+        self.action_space = base.action_space
+        self.metadata = {**base.metadata, "render_fps": int(round(1.0 / base.dt))}
+        self._succeeded = False
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        if seed is not None:
+            self.env.unwrapped.seed(int(seed))  # reseeds the placement RNG and the spaces
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            obs, info = self.env.reset()
+        self._succeeded = False
+        info = dict(info)
+        info["is_success"] = False
+        return obs.astype(np.float32), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(np.asarray(action, dtype=np.float32))
+        self._succeeded = self._succeeded or bool(info.get("success", 0.0))
+        info = dict(info)
+        info["is_success"] = self._succeeded
+        return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), info
+
+    def render(self) -> np.ndarray | None:
+        frame = self.env.render()
+        # Meta-World's offscreen frames come out upside down.
+        return None if frame is None else np.ascontiguousarray(np.asarray(frame)[::-1])
+
+
+class MetaWorldExpert:
+    """The task's scripted policy from ``metaworld.policies``, its actions clipped to the action space.
+
+    It acts from the observation only (Meta-World's policies parse positions out of it); the env is
+    read once for its task name and action bounds.
+    """
+
+    kind = "scripted"
+    interface = "scripted"
+
+    def __init__(self, env: gym.Env) -> None:
+        task = env.get_wrapper_attr("task")
+        policies = require("metaworld.policies", "metaworld", f"metaworld/{task}")
+        if task not in policies.ENV_POLICY_MAP:
+            raise IlkitError(f"metaworld/{task} has no scripted policy in metaworld.policies")
+        self.name = f"metaworld-{task}-scripted"
+        self.policy = policies.ENV_POLICY_MAP[task]()
+        self.low, self.high = env.action_space.low, env.action_space.high
+
+    def reset(self, *, seed: int | None = None) -> None:
+        pass  # the scripted policies are deterministic and stateless
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "Constant(s) may be too high": clipping is what we do next
+            action = self.policy.get_action(np.asarray(obs, dtype=np.float64))
+        return np.clip(action, self.low, self.high).astype(np.float32)
+
+
+def _make(task: str):
+    return lambda render_mode=None, **kw: MetaWorldEnv(task, render_mode=render_mode, **kw)
+
+
+def spec_for(task: str) -> EnvSpec:
+    """The EnvSpec of ``metaworld/<task>``; unknown tasks are a one-line error listing some that exist."""
+    names = tasks()
+    if task not in names:
+        near = [n for n in names if task.split("-")[0] in n][:6] or names[:6]
+        raise IlkitError(f"unknown Meta-World task {task!r}: use one of {', '.join(near)}, ... ({len(names)} tasks)")
+    return EnvSpec(f"metaworld/{task}", _make(task), MetaWorldExpert)
