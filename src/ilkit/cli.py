@@ -188,6 +188,37 @@ def demo(
     _out({"demo": str(out), "rows": rows}, json_out, text)
 
 
+@bench_app.command("suite")
+def bench_suite(
+    tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated (default: the 5 Meta-World tasks and lunarlander)."),
+    demos: int = typer.Option(10, "--demos", help="Expert demos per task."),
+    policy: str = typer.Option("mse", "--policy", help="Head for continuous-action tasks."),
+    discrete_policy: str = typer.Option("categorical", "--discrete-policy", help="Head for discrete-action tasks (lunarlander)."),
+    steps: int = typer.Option(2000, "--steps", help="Training steps per task."),
+    batch_size: int = typer.Option(256, "--batch-size"),
+    chunk: int = typer.Option(1, "--chunk", help="Actions per prediction (k)."),
+    n_obs: int = typer.Option(1, "--n-obs", help="Observation history length."),
+    hidden: int = typer.Option(256, "--hidden"),
+    depth: int = typer.Option(3, "--depth"),
+    lr: float = typer.Option(1e-3, "--lr"),
+    execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
+    episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Evaluation envs in parallel (one process each when > 1)."),
+    seed: int = typer.Option(0, "--seed"),
+    out: Path = typer.Option(Path("runs/bench-suite"), "--out", help="Demos and checkpoints (demos are reused)."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Collect demos, train and evaluate per task against the expert on the same seeds; targets pass/fail."""
+    from ilkit.bench.suite import DEFAULT_TASKS, SuiteConfig, run_suite
+
+    names = [t.strip() for item in tasks or [] for t in item.split(",") if t.strip()] or list(DEFAULT_TASKS)
+    cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
+                      batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, execute=execute,
+                      episodes=episodes, num_envs=num_envs, seed=seed, out=str(out))
+    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
+    _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
+
+
 def main() -> None:
     """Console entry point: IlkitError and bad paths become one line on stderr and exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)

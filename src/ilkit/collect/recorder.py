@@ -66,13 +66,17 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
     kept = attempts = successes = 0
     next_seed = seed
     while kept < episodes and attempts < max_attempts:
+        # A little slack so that one failure does not cost a whole new batch (new envs) for one episode.
         batch = list(range(next_seed, next_seed + min(max_attempts - attempts, episodes - kept + 2)))
         next_seed += len(batch)
 
         def record(res: EpisodeResult) -> None:
-            nonlocal kept, successes
+            nonlocal kept, successes, attempts
+            if kept >= episodes:
+                return  # a spare episode of the last batch, not needed: not an attempt
+            attempts += 1
             successes += int(res.success)
-            if kept >= episodes or (keep == "success" and has_success_signal(res) and not res.success):
+            if keep == "success" and has_success_signal(res) and not res.success:
                 return
             ds.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="expert",
                            interface=getattr(experts[0], "interface", "scripted"),
@@ -88,7 +92,6 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
 
         run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=record,
                      parallel=parallel)
-        attempts += len(batch)
     if kept < episodes:
         raise IlkitError(f"collect {env_name}: kept only {kept} of {episodes} episodes after {attempts} attempts (try --keep all)")
     return CollectReport(kept=kept, attempts=attempts, successes=successes, dataset=Path(out))

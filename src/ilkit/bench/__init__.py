@@ -1,0 +1,1 @@
+"""Benchmarks behind ``ilkit bench``: each returns rows and the text table it prints."""
