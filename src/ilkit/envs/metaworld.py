@@ -39,9 +39,9 @@ def _import_metaworld(env: str) -> Any:
     return require("metaworld", "metaworld", env)
 
 
-def tasks() -> list[str]:
-    """All Meta-World v3 task names (``push-v3``, ...)."""
-    mw = _import_metaworld("metaworld/<task>")
+def tasks(env: str = "metaworld/<task>") -> list[str]:
+    """All Meta-World v3 task names (``push-v3``, ...); ``env`` names the requester in a missing-package error."""
+    mw = _import_metaworld(env)
     return sorted(mw.env_dict.ALL_V3_ENVIRONMENTS)
 
 
@@ -63,7 +63,8 @@ class MetaWorldEnv(gym.Wrapper):
             raise IlkitError(f"metaworld/{task}: max_steps must be in [1, {MAX_STEPS}] (Meta-World's limit), got {max_steps}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            env = gym.make("Meta-World/MT1", env_name=task, seed=0, render_mode=render_mode, camera_name=camera,
+            # num_goals=1: MT1 pre-draws 50 goals by resetting the env 50 times (seconds); we draw our own per seed.
+            env = gym.make("Meta-World/MT1", env_name=task, seed=0, num_goals=1, render_mode=render_mode, camera_name=camera,
                            width=size, height=size, terminate_on_success=bool(end_on_success),
                            max_episode_steps=int(max_steps), disable_env_checker=True)
         super().__init__(env)
@@ -140,7 +141,7 @@ def _make(task: str):
 
 def spec_for(task: str) -> EnvSpec:
     """The EnvSpec of ``metaworld/<task>``; unknown tasks are a one-line error listing some that exist."""
-    names = tasks()
+    names = tasks(f"metaworld/{task}")
     if task not in names:
         near = [n for n in names if task.split("-")[0] in n][:6] or names[:6]
         raise IlkitError(f"unknown Meta-World task {task!r}: use one of {', '.join(near)}, ... ({len(names)} tasks)")

@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilkit.envs.optional import require
+from ilkit.errors import IlkitError
 
 RENDER_SIZE = 256
 
@@ -25,6 +26,8 @@ class PushTEnv(gym.Wrapper):
 
     def __init__(self, render_mode: str | None = None, size: int = RENDER_SIZE, **kwargs: Any) -> None:
         require("gym_pusht", "pusht", "pusht")
+        if size < 96:  # gym-pusht draws the action marker with thickness size/96, which must be >= 1
+            raise IlkitError(f"pusht: size must be >= 96 pixels, got {size}")
         env = gym.make("gym_pusht/PushT-v0", obs_type="state", render_mode=render_mode,
                        visualization_width=size, visualization_height=size, disable_env_checker=True, **kwargs)
         super().__init__(env)

@@ -1,0 +1,52 @@
+import pytest
+
+from ilkit.envs import make_env, make_expert
+from ilkit.errors import IlkitError
+from tests.envs.contract import check_adapter
+
+
+@pytest.fixture(scope="module")
+def reach():
+    env = check_adapter("metaworld/reach-v3")
+    yield env
+    env.close()
+
+
+def run_expert(env, expert, seed: int, limit: int = 500) -> tuple[dict, int]:
+    obs, info = env.reset(seed=seed)
+    for t in range(limit):
+        action = expert.act(obs)
+        assert env.action_space.contains(action), "expert actions are clipped to the action space"
+        obs, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    return info, t + 1
+
+
+def test_adapter_contract_and_seeded_goals(reach):
+    assert reach.observation_space.shape == (39,) and reach.action_space.shape == (4,)
+    goals = {tuple(reach.reset(seed=s)[0][-3:].round(4)) for s in range(5)}
+    assert len(goals) == 5, "every seed draws its own goal"
+
+
+@pytest.mark.parametrize("task", ["reach-v3", "push-v3", "drawer-close-v3"])
+def test_scripted_expert_succeeds_and_ends_the_episode(task, reach):
+    env = reach if task == "reach-v3" else make_env(f"metaworld/{task}")
+    expert = make_expert(f"metaworld/{task}", env)
+    for seed in (0, 1):
+        info, steps = run_expert(env, expert, seed)
+        assert info["is_success"] and info["success"] == 1.0 and steps < 500
+
+
+def test_continue_after_success():
+    env = make_env("metaworld/reach-v3", end_on_success=False, max_steps=120)
+    info, steps = run_expert(env, make_expert("metaworld/reach-v3", env), seed=0)
+    env.close()
+    assert steps == 120 and info["is_success"], "success is remembered while the episode goes on"
+
+
+def test_unknown_task_and_bad_limit_are_one_line():
+    with pytest.raises(IlkitError, match="unknown Meta-World task 'pushh-v3'"):
+        make_env("metaworld/pushh-v3")
+    with pytest.raises(IlkitError, match="max_steps must be in"):
+        make_env("metaworld/reach-v3", max_steps=501)
