@@ -31,3 +31,16 @@ def test_cli_collect_metaworld_reports_attempts(tmp_path):
     ds = Dataset(tmp_path / "d")
     assert ds.info.env_id == "metaworld/drawer-close-v3" and ds.info.obs.shape == (39,) and ds.info.action.shape == (4,)
     assert all(m.success and m.source == "expert" for m in ds.episodes)
+
+
+def test_parallel_collect_records_the_same_episodes(tmp_path):
+    collect("lunarlander-continuous", tmp_path / "serial", 3, seed=7, keep="all", num_envs=1)
+    collect("lunarlander-continuous", tmp_path / "vector", 3, seed=7, keep="all", num_envs=3, parallel=True)
+    a, b = Dataset(tmp_path / "serial"), Dataset(tmp_path / "vector")
+    by_seed = {e.meta.seed: e for e in b.iter_episodes()}
+    # Which 3 of the batch finish first may differ with 3 slots; episodes of the same seed must be equal.
+    common = [ep for ep in a.iter_episodes() if ep.meta.seed in by_seed]
+    assert len(common) >= 2
+    for ep in common:
+        other = by_seed[ep.meta.seed]
+        assert (ep.obs == other.obs).all() and (ep.action == other.action).all() and ep.meta.success == other.meta.success

@@ -112,7 +112,7 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     ds = _demos(env, cfg.demos, root, cfg.seed)
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
     tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed, progress=False)
-    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-h{cfg.n_obs}"
+    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}"
     policy, res = train_on_dataset(ds, head, tcfg, run_dir, episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs,
                                    hidden=cfg.hidden, depth=cfg.depth)
     start = time.perf_counter()
@@ -127,7 +127,8 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
         "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return,
         "return_ratio": report.mean_return / expert.mean_return if expert.mean_return else None,
         "train_seconds": res.seconds, "eval_episodes": report.episodes,
-        "train_steps": cfg.steps, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "execute": report.execute,
+        "train_steps": cfg.steps, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
+        "execute": report.execute,
         "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "eval_seconds": time.perf_counter() - start,
     }
 
