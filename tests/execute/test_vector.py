@@ -67,3 +67,23 @@ def test_parallel_frames_max_steps_and_idle_slots():
         assert len(x.frames) == len(y.frames) == (16 if x.index < 2 else 0)
         for f, g in zip(x.frames, y.frames):
             np.testing.assert_array_equal(f, g)
+
+
+def test_cli_eval_num_envs_matches_serial_and_writes_video(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from ilkit.cli import app
+
+    def run(*extra):
+        result = CliRunner().invoke(app, ["eval", "--expert", "scripted", "--env", "fork", "--episodes", "5", "--seed", "9",
+                                          "--json", *extra])
+        assert result.exit_code == 0, result.output
+        return json.loads(result.stdout.strip().splitlines()[-1])
+
+    serial = run()
+    vector = run("--num-envs", "2", "--video", str(tmp_path / "v.gif"), "--video-episodes", "1")
+    for key in ("success_rate", "mean_return", "mean_length", "left_fraction"):
+        assert serial[key] == vector[key]
+    assert (tmp_path / "v.gif").stat().st_size > 0
