@@ -40,6 +40,7 @@ def collect(
     expert: str = typer.Option("scripted", "--expert", help="Who demonstrates: scripted."),
     seed: int = typer.Option(0, "--seed", help="First env seed; episode i uses seed+i."),
     keep: str = typer.Option("success", "--keep", help="success: keep successful episodes only; all: keep failures too."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (1 = in this process)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -47,7 +48,10 @@ def collect(
     from ilkit.collect import collect as run_collect
     from ilkit.envs.registry import parse_env_kwargs
 
-    rep = run_collect(env, out, episodes, seed=seed, expert=expert, keep=keep, env_kwargs=parse_env_kwargs(env_kwargs))
+    if num_envs < 1:
+        raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
+    rep = run_collect(env, out, episodes, seed=seed, expert=expert, keep=keep, env_kwargs=parse_env_kwargs(env_kwargs),
+                      num_envs=num_envs, parallel=num_envs > 1)
     obj = {"dataset": str(rep.dataset), "kept": rep.kept, "attempts": rep.attempts, "successes": rep.successes}
     _out(obj, json_out, f"collected {rep.kept} episodes into {rep.dataset} ({rep.attempts} attempts, {rep.successes} successful)")
 
@@ -110,7 +114,7 @@ def eval_cmd(
     episodes: int = typer.Option(50, "--episodes"),
     seed: int = typer.Option(1000, "--seed", help="Episode i uses env seed seed+i (same seeds for policy and expert)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, ensemble:m, blend:M (M may be k or k/2)."),
-    num_envs: int = typer.Option(16, "--num-envs", help="Envs stepped together (batched policy queries)."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (Gymnasium AsyncVectorEnv); 1 = in this process."),
     video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes as .mp4 or .gif."),
     video_episodes: int = typer.Option(3, "--video-episodes"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
@@ -126,6 +130,9 @@ def eval_cmd(
     render = video_episodes if video else 0
     if episodes < 1:
         raise IlkitError(f"--episodes must be >= 1, got {episodes}")
+    if num_envs < 1:
+        raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
+    parallel = num_envs > 1
     if expert is not None:
         if run is not None:
             raise IlkitError("give either a RUN directory or --expert, not both")
@@ -134,7 +141,7 @@ def eval_cmd(
         if execute is not None:
             raise IlkitError("--execute applies to policies; an expert acts one step at a time")
         report, results = evaluate_expert(env, episodes, seed=seed, expert=expert, num_envs=num_envs,
-                                          render_episodes=render, env_kwargs=kwargs)
+                                          render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     else:
         if run is None:
             raise IlkitError("give a RUN directory (from ilkit train) or --expert scripted --env ENV")
@@ -146,7 +153,7 @@ def eval_cmd(
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
         report, results = evaluate_policy(pol, env, episodes, seed=seed, execute=execute, num_envs=num_envs,
-                                          render_episodes=render, env_kwargs=kwargs)
+                                          render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     if video:
         from ilkit.envs.registry import make_env
         from ilkit.eval.video import save_video
@@ -319,6 +326,37 @@ def bench_dagger(
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
     _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped}, json_out, "\n".join(lines))
+
+
+@bench_app.command("suite")
+def bench_suite(
+    tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated (default: the 5 Meta-World tasks and lunarlander)."),
+    demos: int = typer.Option(10, "--demos", help="Expert demos per task."),
+    policy: str = typer.Option("mse", "--policy", help="Head for continuous-action tasks."),
+    discrete_policy: str = typer.Option("categorical", "--discrete-policy", help="Head for discrete-action tasks (lunarlander)."),
+    steps: int = typer.Option(2000, "--steps", help="Training steps per task."),
+    batch_size: int = typer.Option(256, "--batch-size"),
+    chunk: int = typer.Option(1, "--chunk", help="Actions per prediction (k)."),
+    n_obs: int = typer.Option(1, "--n-obs", help="Observation history length."),
+    hidden: int = typer.Option(256, "--hidden"),
+    depth: int = typer.Option(3, "--depth"),
+    lr: float = typer.Option(1e-3, "--lr"),
+    execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
+    episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Evaluation envs in parallel (one process each when > 1)."),
+    seed: int = typer.Option(0, "--seed"),
+    out: Path = typer.Option(Path("runs/bench-suite"), "--out", help="Demos and checkpoints (demos are reused)."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Collect demos, train and evaluate per task against the expert on the same seeds; targets pass/fail."""
+    from ilkit.bench.suite import DEFAULT_TASKS, SuiteConfig, run_suite
+
+    names = [t.strip() for item in tasks or [] for t in item.split(",") if t.strip()] or list(DEFAULT_TASKS)
+    cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
+                      batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, execute=execute,
+                      episodes=episodes, num_envs=num_envs, seed=seed, out=str(out))
+    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
+    _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
 
 
 def main() -> None:
