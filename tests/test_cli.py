@@ -73,3 +73,18 @@ def test_demo_runs_small(tmp_path):
     agents = [r["agent"] for r in out["rows"]]
     assert agents[0] == "expert" and "bc-mse" in agents
     assert (tmp_path / "demo" / "rollouts.png").is_file()
+
+
+def test_eval_inference_options(tmp_path):
+    data, run = tmp_path / "demos", tmp_path / "run"
+    ilkit("collect", "fork", "--episodes", "2", "--out", str(data))
+    ilkit("train", str(data), "--policy", "flow", "--out", str(run), "--steps", "3", "--batch-size", "16", "--chunk", "2",
+          "--hidden", "16", "--depth", "1", "--head-kwargs", "hidden=16", "--head-kwargs", "depth=1")
+    ev = last_json(ilkit("eval", str(run), "--episodes", "2", "--inference-steps", "3", "--json"))
+    assert ev["episodes"] == 2
+    bad = ilkit("eval", str(run), "--episodes", "2", "--deterministic", ok=False)
+    assert bad.returncode == 2 and "no mean or mode" in bad.stderr and "Traceback" not in bad.stderr
+    ilkit("train", str(data), "--policy", "mdn", "--out", str(tmp_path / "mdn"), "--steps", "3", "--hidden", "16", "--depth", "1")
+    assert last_json(ilkit("eval", str(tmp_path / "mdn"), "--episodes", "2", "--deterministic", "--json"))["episodes"] == 2
+    bad = ilkit("eval", str(tmp_path / "mdn"), "--episodes", "2", "--inference-steps", "4", ok=False)
+    assert bad.returncode == 2 and "no sampling steps" in bad.stderr

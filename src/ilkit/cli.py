@@ -114,6 +114,8 @@ def eval_cmd(
     video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes as .mp4 or .gif."),
     video_episodes: int = typer.Option(3, "--video-episodes"),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
+    deterministic: bool = typer.Option(False, "--deterministic", help="Use the head's mean/mode instead of sampling (gaussian, mdn, categorical, ar)."),
+    inference_steps: Optional[int] = typer.Option(None, "--inference-steps", help="Sampling steps for diffusion/flow (no retraining)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -133,6 +135,8 @@ def eval_cmd(
             raise IlkitError("--expert needs --env ENV")
         if execute is not None:
             raise IlkitError("--execute applies to policies; an expert acts one step at a time")
+        if deterministic or inference_steps is not None:
+            raise IlkitError("--deterministic and --inference-steps apply to policies, not to --expert")
         report, results = evaluate_expert(env, episodes, seed=seed, expert=expert, num_envs=num_envs,
                                           render_episodes=render, env_kwargs=kwargs)
     else:
@@ -142,6 +146,7 @@ def eval_cmd(
         from ilkit.policies.checkpoint import read_config
 
         pol = load_policy(run)
+        pol.set_inference(deterministic=deterministic or None, steps=inference_steps)
         env = env or read_config(run).get("dataset", {}).get("env_id")
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
@@ -179,6 +184,26 @@ def demo(
 
     rows, text = run_demo(out, demos=demos, steps=steps, episodes=episodes, seed=seed)
     _out({"demo": str(out), "rows": rows}, json_out, text)
+
+
+@bench_app.command("multimodal")
+def bench_multimodal(
+    out: Path = typer.Option(Path("runs/bench-multimodal"), "--out", help="Demos, runs, results.json and figures go here."),
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads (default: all continuous + categorical)."),
+    demos: int = typer.Option(100, "--demos", help="Expert episodes per env."),
+    steps: int = typer.Option(3000, "--steps", help="Training steps per head (the same for all)."),
+    chunk: int = typer.Option(8, "--chunk", help="Chunk length k for every head."),
+    episodes: int = typer.Option(100, "--episodes", help="Evaluation episodes per head."),
+    seed: int = typer.Option(0, "--seed"),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Every head on fork / fork-discrete: success, collisions, left/right split, speed, size, targets."""
+    from ilkit.bench.multimodal import MultimodalConfig, format_report, run_multimodal
+
+    cfg = MultimodalConfig(demos=demos, steps=steps, chunk=chunk, episodes=episodes, seed=seed,
+                           **({"heads": tuple(h.strip() for h in heads.split(",") if h.strip())} if heads else {}))
+    result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
+    _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))
 
 
 def main() -> None:

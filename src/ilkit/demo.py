@@ -1,7 +1,8 @@
 """``ilkit demo``: the whole loop on the built-in Fork env, no downloads.
 
-Collect expert demos (half pass left, half right) -> train BC heads -> evaluate each and the expert on
-the same seeds -> print a table and save the rollout figure.
+Collect expert demos (half pass left, half right) -> train BC-MSE and the best expressive head (mdn, see
+docs/BENCHMARKS.md) with the same budget -> evaluate each and the expert on the same seeds -> print a
+table, save the rollout figure, and the histogram of each policy's sampled steering at the fork.
 """
 
 from __future__ import annotations
@@ -9,39 +10,47 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import torch
+
 from ilkit.algos import TrainConfig, train_on_dataset
-from ilkit.collect import collect
-from ilkit.data import Dataset
+from ilkit.bench.multimodal import dataset, decision_point
 from ilkit.eval import evaluate_expert, evaluate_policy
-from ilkit.eval.plots import save_fork_rollouts
+from ilkit.eval.plots import save_action_histograms, save_fork_rollouts
 from ilkit.eval.report import table
 
-DEMO_POLICIES = ("mse",)
+DEMO_POLICIES = ("mse", "mdn")
+DEMO_CHUNK = 8  # both heads predict 8-step chunks executed open loop (commitment; see docs/BENCHMARKS.md)
 COLUMNS = ["agent", "success_rate", "collision_rate", "left_fraction", "right_fraction", "mean_return", "train_seconds"]
 
 
 def run_demo(out: str | Path, *, demos: int = 100, steps: int = 3000, episodes: int = 100, seed: int = 0,
-             policies: tuple[str, ...] = DEMO_POLICIES) -> tuple[list[dict[str, Any]], str]:
+             policies: tuple[str, ...] = DEMO_POLICIES, chunk: int = DEMO_CHUNK) -> tuple[list[dict[str, Any]], str]:
     """Runs the demo; returns the table rows and the text to print."""
     out = Path(out)
-    data_dir = out / "fork-demos"
-    ds = Dataset(data_dir) if (data_dir / "meta" / "info.json").exists() else None
-    if ds is None or len(ds) < demos:
-        collect("fork", data_dir, demos - (len(ds) if ds else 0), seed=seed + len(ds or []))
-        ds = Dataset(data_dir)
+    ds = dataset(out, "fork", demos)
+    fork_state, demo_actions = decision_point(ds)
     eval_seed = 10_000 + seed
     expert_report, expert_results = evaluate_expert("fork", episodes, seed=eval_seed)
     rows = [{**expert_report.to_json(), "agent": "expert", "train_seconds": None}]
     panels = {"expert": expert_results[:50]}
+    samples: dict[str, np.ndarray] = {}
     for name in policies:
-        policy, res = train_on_dataset(ds, name, TrainConfig(steps=steps, seed=seed), out / f"run-{name}")
+        policy, res = train_on_dataset(ds, name, TrainConfig(steps=steps, seed=seed), out / f"run-{name}", chunk=chunk)
         report, results = evaluate_policy(policy, "fork", episodes, seed=eval_seed)
         rows.append({**report.to_json(), "agent": f"bc-{name}", "train_seconds": res.seconds})
         panels[f"bc-{name}"] = results[:50]
+        obs = torch.from_numpy(fork_state[None, None])
+        samples[f"bc-{name}"] = policy.sample(obs, 1000, generator=torch.Generator().manual_seed(0))[0, :, 0, 0].numpy()
     fig = save_fork_rollouts(panels, out / "rollouts.png")
+    hist = save_action_histograms(samples, demo_actions, out / "histograms.png")
     text = "\n".join([
-        f"Fork: {len(ds)} expert demos ({ds.num_steps} steps), {episodes} evaluation episodes each (seeds {eval_seed}..).",
+        f"Fork: {len(ds)} expert demos ({ds.num_steps} steps), {episodes} evaluation episodes each (seeds {eval_seed}..), "
+        f"chunk {chunk}, {steps} training steps per policy.",
         table(rows, COLUMNS),
+        "bc-mse regresses the mean of full-left and full-right steering at the fork (straight ahead) and hits the obstacle;",
+        "bc-mdn keeps both modes and commits to one per sampled chunk.",
         f"rollout figure: {fig}",
+        f"histogram figure (1,000 sampled steering actions at the expert's decision point vs the demos): {hist}",
     ])
     return rows, text

@@ -42,6 +42,12 @@ class Policy(nn.Module):
             actions = self.normalizer.normalize(ACTION, actions.float())
         return self.head.loss(features, actions, batch[ACTION_IS_PAD])
 
+    def fit_data(self, actions: torch.Tensor) -> None:
+        """Shows the head every raw dataset action (N, Da) once before training (e.g. quantile bins for ar)."""
+        if not self.config.discrete:
+            actions = self.normalizer.normalize(ACTION, actions.float())
+        self.head.fit_data(actions)
+
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """Raw observation history (B, n_obs, *obs_shape) -> features (B, F)."""
         return self.backbone(self.normalizer.normalize(OBS, obs.float()))
@@ -56,6 +62,11 @@ class Policy(nn.Module):
     def sample(self, obs: torch.Tensor, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """Raw obs history (B, n_obs, *obs_shape) -> n raw chunks per row (B, n, k, Da)."""
         return self._decode(self.head.sample(self.encode(obs), n, generator))
+
+    def set_inference(self, *, deterministic: bool | None = None, steps: int | None = None) -> None:
+        """Eval-time sampling options, not saved in the checkpoint (``ilkit eval --deterministic``,
+        ``--inference-steps N``): the mean/mode instead of a draw, and the diffusion/flow step count."""
+        self.head.set_inference(deterministic=deterministic, steps=steps)
 
     def _decode(self, chunk: torch.Tensor) -> torch.Tensor:
         if self.config.discrete:

@@ -1,0 +1,180 @@
+"""``ilkit bench multimodal``: every head on the Fork, with the same demos, budget and backbone.
+
+The Fork expert passes left or right at random and decides late, so at its decision point the demos
+hold two actions (full left, full right) for one state. A head that averages them drives into the
+obstacle; a head that can represent both must also *commit* to one within a step, because the expert
+leaves no time for hesitation. Per head this reports success, collision, the left/right split of the
+successes, train wall time, inference time per decision (batch 1, median) and parameter count, and
+draws 1,000 sampled steering actions at the expert's decision point beside the demos' actions there.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ilkit.algos import TrainConfig, train_on_dataset
+from ilkit.collect import collect
+from ilkit.data import Dataset
+from ilkit.envs.experts import ForkExpert
+from ilkit.errors import IlkitError
+from ilkit.eval import evaluate_expert, evaluate_policy
+from ilkit.eval.plots import save_action_histograms, save_fork_rollouts
+from ilkit.eval.report import fmt, table
+from ilkit.policies import HEADS, Policy
+
+CONTINUOUS = ("mse", "gaussian", "mdn", "ar", "diffusion", "flow")
+DISCRETE = ("categorical",)
+TARGET_HEADS = ("mdn", "ar", "diffusion", "flow")
+COLUMNS = ["policy", "env", "success_rate", "collision_rate", "left_fraction", "right_fraction", "ms_per_decision",
+           "train_seconds", "params"]
+DISCRETE_STEERING = np.linspace(-1.0, 1.0, 5)  # ForkDiscrete-v0's default bins
+
+
+@dataclass
+class MultimodalConfig:
+    """One budget for every head: same demos, steps, batch, backbone, chunk and executor."""
+
+    demos: int = 100
+    """Expert episodes per env (seeds 0..demos-1)."""
+    steps: int = 3000
+    """Gradient steps per head."""
+    batch_size: int = 256
+    """Windows per batch."""
+    chunk: int = 8
+    """Actions per prediction; open-loop execution commits to a sampled chunk for ``chunk`` steps."""
+    execute: str = "open-loop"
+    """Executor used in evaluation."""
+    hidden: int = 256
+    """Backbone width (the same for every head)."""
+    depth: int = 3
+    """Backbone residual blocks."""
+    episodes: int = 100
+    """Evaluation episodes per head (seeds 10_000 + ...)."""
+    seed: int = 0
+    """Training seed."""
+    heads: tuple[str, ...] = CONTINUOUS + DISCRETE
+    """Heads to run; continuous ones on ``fork``, discrete ones on ``fork-discrete``."""
+
+    def __post_init__(self) -> None:
+        unknown = [h for h in self.heads if h not in HEADS]
+        if unknown:
+            raise IlkitError(f"bench multimodal: unknown head(s) {', '.join(unknown)}: use {', '.join(HEADS)}")
+        if self.episodes < 1 or self.demos < 1:
+            raise IlkitError(f"bench multimodal: --episodes and --demos must be >= 1, got {self.episodes}, {self.demos}")
+
+
+def dataset(out: Path, env: str, demos: int) -> Dataset:
+    """The bench's demos for ``env``, collected once into ``out`` (seeds 0..demos-1) and reused."""
+    root = out / f"{env}-demos"
+    ds = Dataset(root) if (root / "meta" / "info.json").exists() else None
+    if ds is None or len(ds) < demos:
+        collect(env, root, demos - (len(ds) if ds else 0), seed=len(ds or []))
+        ds = Dataset(root)
+    return ds
+
+
+def decision_point(ds: Dataset) -> tuple[np.ndarray, np.ndarray]:
+    """The fork state (first episode's first step within ``ForkExpert.DECIDE`` of the obstacle) and the
+    demos' steering at that same point of every episode (raw actions; discrete ones as steering values)."""
+    steps = ds.load_steps()
+    dy = steps.obs[:, 5]
+    state, actions = None, []
+    for e in range(len(steps.metas)):
+        idx = np.arange(steps.starts[e], steps.ends[e] + 1)
+        first = idx[np.argmax(dy[idx] <= ForkExpert.DECIDE)]
+        state = steps.obs[first] if state is None else state
+        a = steps.action[first].reshape(-1)[0]
+        actions.append(DISCRETE_STEERING[int(a)] if ds.info.action.discrete else float(a))
+    return np.asarray(state, np.float32), np.asarray(actions)
+
+
+def ms_per_decision(policy: Policy, obs: np.ndarray, repeats: int = 50) -> float:
+    """Median wall time of one ``predict_action_chunk`` on a batch of one (after a warm-up call)."""
+    x = torch.from_numpy(np.repeat(obs[None, None], policy.config.n_obs, axis=1)).float()
+    gen = torch.Generator().manual_seed(0)
+    policy.predict_action_chunk(x, generator=gen)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        policy.predict_action_chunk(x, generator=gen)
+        times.append(time.perf_counter() - start)
+    return 1000 * statistics.median(times)
+
+
+def run_multimodal(out: str | Path, cfg: MultimodalConfig, log=print) -> dict[str, Any]:
+    """Trains and evaluates every head; writes results.json and both figures into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, seed=cfg.seed, progress=False)
+    eval_seed = 10_000
+    rows: list[dict[str, Any]] = []
+    panels: dict[str, Any] = {}
+    samples: dict[str, np.ndarray] = {}
+    fork_state, demo_actions = decision_point(dataset(out, "fork", cfg.demos))
+    expert, expert_eps = evaluate_expert("fork", cfg.episodes, seed=eval_seed)
+    rows.append({"policy": "expert", "env": "fork", "success_rate": expert.success_rate, "collision_rate": expert.collision_rate,
+                 "left_fraction": expert.left_fraction, "right_fraction": expert.right_fraction, "ms_per_decision": None,
+                 "train_seconds": None, "params": None})
+    panels["expert"] = expert_eps[:50]
+    for name in cfg.heads:
+        env = "fork-discrete" if HEADS[name].discrete else "fork"
+        ds = dataset(out, env, cfg.demos)
+        state = decision_point(ds)[0] if env != "fork" else fork_state
+        log(f"[multimodal] {name} on {env}: training {cfg.steps} steps ...")
+        policy, res = train_on_dataset(ds, name, tcfg, out / f"run-{name}", chunk=cfg.chunk, hidden=cfg.hidden,
+                                       depth=cfg.depth, execute=cfg.execute)
+        report, eps = evaluate_policy(policy, env, cfg.episodes, seed=eval_seed, execute=cfg.execute)
+        obs = torch.from_numpy(np.repeat(state[None, None], policy.config.n_obs, axis=1))
+        first = policy.sample(obs, 1000, generator=torch.Generator().manual_seed(0))[0, :, 0, 0].numpy()  # (1000,)
+        samples[name if env == "fork" else f"{name} ({env})"] = DISCRETE_STEERING[first] if HEADS[name].discrete else first
+        panels[name] = eps[:50]
+        row = {"policy": name, "env": env, "success_rate": report.success_rate, "collision_rate": report.collision_rate,
+               "left_fraction": report.left_fraction, "right_fraction": report.right_fraction,
+               "ms_per_decision": ms_per_decision(policy, state), "train_seconds": res.seconds, "params": policy.num_params()}
+        rows.append(row)
+        log(f"[multimodal] {name}: success {row['success_rate']:.2f}, collision {row['collision_rate']:.2f}, "
+            f"left {row['left_fraction']:.2f} ({res.seconds:.0f}s training)")
+    hist = save_action_histograms(samples, demo_actions, out / "fork_histograms.png")
+    rollouts = save_fork_rollouts(panels, out / "fork_rollouts.png")
+    result = {"bench": "multimodal", "config": asdict(cfg), "rows": rows, "targets": check_targets(rows),
+              "figures": {"histograms": str(hist), "rollouts": str(rollouts)}}
+    (out / "results.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def check_targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The issue's targets as pass/fail: expressive heads >= 95% success with each side >= 30%; mse collides >= 30%."""
+    by = {r["policy"]: r for r in rows}
+    out = []
+    for name in TARGET_HEADS:
+        if name in by:
+            r = by[name]
+            ok = r["success_rate"] >= 0.95 and min(r["left_fraction"], r["right_fraction"]) >= 0.30
+            out.append({"target": f"{name}: success >= 0.95 and each side >= 0.30 of successes", "passed": ok,
+                        "measured": f"success {fmt(r['success_rate'])}, left {fmt(r['left_fraction'])}, right {fmt(r['right_fraction'])}"})
+    if "mse" in by:
+        r = by["mse"]
+        out.append({"target": "mse: collision rate >= 0.30 (averaging the two sides drives straight)",
+                    "passed": r["collision_rate"] >= 0.30, "measured": f"collision {fmt(r['collision_rate'])}"})
+    return out
+
+
+def format_report(result: dict[str, Any]) -> str:
+    """The table, the targets as PASS/FAIL lines, and where the files went."""
+    c = result["config"]
+    lines = [f"multimodal: {c['demos']} demos, {c['steps']} steps x batch {c['batch_size']}, backbone {c['hidden']}x{c['depth']}, "
+             f"chunk {c['chunk']} ({c['execute']}), {c['episodes']} eval episodes per head",
+             table(result["rows"], COLUMNS), ""]
+    lines += [f"{'PASS' if t['passed'] else 'FAIL'}  {t['target']}  ({t['measured']})" for t in result["targets"]]
+    lines += ["", "mse averages the demos' full-left and full-right steering at the fork into 'straight ahead', so it "
+              "reaches the obstacle still undecided; it survives only where a small start asymmetry tips it to one side.",
+              f"figures: {result['figures']['histograms']}, {result['figures']['rollouts']}"]
+    return "\n".join(lines)

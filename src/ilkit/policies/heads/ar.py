@@ -1,0 +1,111 @@
+"""``ar``: autoregressive over discretized continuous actions (a tiny causal transformer).
+
+Each action dimension of each chunk step is binned into B bins and the L = k * Da bins are predicted
+one after another, step-major (a[0,0], a[0,1], ..., a[1,0], ...), each conditioned on the observation
+features and on every bin before it::
+
+    input   [ s ]  [ b0 ]  [ b1 ] ... [ b(L-2) ]     s = projected observation features
+    output   b0     b1      b2   ...   b(L-1)        cross-entropy against the data's bins
+
+A categorical per token can hold any number of modes, and conditioning on the earlier bins keeps a
+sampled chunk on one mode. Bins are uniform over the normalized range [-1, 1], or quantiles of the
+training actions (``binning="quantile"``, fitted in ``fit_data`` and saved as buffers). Sampling draws
+with a temperature (``deterministic``: greedy argmax) and decodes each bin to its centre.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ilkit.policies.heads.base import Head, check_option, fill_padding, masked_mean
+
+
+class ARHead(Head):
+    """Options: ``bins`` (256), ``binning`` (uniform|quantile), ``temperature`` (1.0), ``d_model`` (128),
+    ``layers`` (2), ``n_heads`` (4)."""
+
+    name = "ar"
+
+    def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, bins: int = 256,
+                 binning: str = "uniform", temperature: float = 1.0, d_model: int = 128, layers: int = 2, n_heads: int = 4) -> None:
+        super().__init__(feature_dim, action_dim, chunk, choices)
+        check_option(self.name, "bins", bins, isinstance(bins, int) and bins >= 2, "use an integer >= 2")
+        check_option(self.name, "binning", binning, binning in ("uniform", "quantile"), "use uniform or quantile")
+        check_option(self.name, "temperature", temperature, float(temperature) > 0, "use a number > 0")
+        check_option(self.name, "d_model", d_model, d_model % n_heads == 0, f"must be divisible by n_heads={n_heads}")
+        self.bins, self.binning, self.temperature = bins, binning, float(temperature)
+        self.length = chunk * action_dim
+        # Interior edges (Da, B-1) and centres (Da, B); buffers, so quantile bins travel with the weights.
+        edges = torch.linspace(-1, 1, bins + 1)
+        self.register_buffer("edges", edges[1:-1].repeat(action_dim, 1).contiguous())
+        self.register_buffer("centres", ((edges[1:] + edges[:-1]) / 2).repeat(action_dim, 1).contiguous())
+        self.cond = nn.Linear(feature_dim, d_model)
+        self.tok = nn.Embedding(bins, d_model)
+        self.pos = nn.Parameter(0.02 * torch.randn(self.length, d_model))
+        layer = nn.TransformerEncoderLayer(d_model, n_heads, 4 * d_model, dropout=0.0, activation="gelu",
+                                           batch_first=True, norm_first=True)
+        self.blocks = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(d_model)
+        self.out = nn.Linear(d_model, bins)
+        self.register_buffer("causal", nn.Transformer.generate_square_subsequent_mask(self.length), persistent=False)
+
+    # ---- bins ---------------------------------------------------------------------------------------
+    def fit_data(self, actions: torch.Tensor) -> None:
+        """Quantile binning: per dim, edges at the i/B quantiles and centres at the (i + 1/2)/B quantiles."""
+        if self.binning != "quantile":
+            return
+        a = actions.float().reshape(-1, self.action_dim).clamp(-1, 1)
+        levels = torch.arange(1, 2 * self.bins, dtype=torch.float32) / (2 * self.bins)  # (2B-1,)
+        q = torch.quantile(a, levels, dim=0).T  # (Da, 2B-1): centre, edge, centre, ..., centre
+        self.edges.copy_(q[:, 1::2])
+        self.centres.copy_(q[:, 0::2])
+
+    def encode(self, actions: torch.Tensor) -> torch.Tensor:
+        """Normalized actions (B, k, Da) -> bin indices (B, L)."""
+        a = actions.clamp(-1, 1)
+        idx = torch.stack([torch.bucketize(a[..., d].contiguous(), self.edges[d]) for d in range(self.action_dim)], -1)
+        return idx.flatten(1)
+
+    def decode(self, idx: torch.Tensor) -> torch.Tensor:
+        """Bin indices (..., L) -> bin centres (..., k, Da)."""
+        shape = idx.shape[:-1]
+        idx = idx.reshape(-1, self.chunk, self.action_dim)
+        out = torch.stack([self.centres[d][idx[..., d]] for d in range(self.action_dim)], -1)
+        return out.view(*shape, self.chunk, self.action_dim)
+
+    # ---- network ------------------------------------------------------------------------------------
+    def forward(self, features: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
+        """features (B, F), prev bins (B, j) with j < L -> logits (B, j + 1, bins) for tokens 0..j."""
+        j = prev.shape[1]
+        x = torch.cat([self.cond(features).unsqueeze(1), self.tok(prev)], 1) + self.pos[: j + 1]  # (B, j+1, d)
+        x = self.blocks(x, mask=self.causal[: j + 1, : j + 1], is_causal=True)
+        return self.out(self.norm(x))
+
+    def loss(self, features, actions, is_pad):
+        target = self.encode(fill_padding(actions, is_pad))  # (B, L)
+        logits = self(features, target[:, :-1])  # (B, L, bins)
+        ce = nn.functional.cross_entropy(logits.flatten(0, 1), target.flatten(), reduction="none")
+        per_step = ce.view(-1, self.chunk, self.action_dim).mean(-1)  # (B, k)
+        loss = masked_mean(per_step, is_pad)
+        return loss, {"ce": loss.item()}
+
+    def _draw(self, features: torch.Tensor, generator: torch.Generator | None, greedy: bool) -> torch.Tensor:
+        """One chunk of bins per row: (B, L)."""
+        prev = torch.zeros(features.shape[0], 0, dtype=torch.long, device=features.device)
+        for _ in range(self.length):
+            logits = self(features, prev)[:, -1]  # (B, bins)
+            if greedy:
+                nxt = logits.argmax(-1, keepdim=True)
+            else:
+                nxt = torch.multinomial((logits / self.temperature).softmax(-1), 1, generator=generator)
+            prev = torch.cat([prev, nxt], 1)
+        return prev
+
+    def sample(self, features, n, generator=None):
+        B = features.shape[0]
+        idx = self._draw(features.repeat_interleave(n, 0), generator, greedy=False)  # (B*n, L)
+        return self.decode(idx.view(B, n, self.length))
+
+    def predict(self, features, generator=None):
+        return self.decode(self._draw(features, generator, greedy=self.deterministic))

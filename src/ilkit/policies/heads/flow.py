@@ -1,0 +1,71 @@
+"""``flow``: flow matching with the linear (rectified) path (Lipman et al., 2023; Liu et al., 2023).
+
+Training: x1 = the demo chunk, x0 ~ N(0, I), t ~ U[0, 1] (or logit-normal, ``time_sampling``),
+x_t = t x1 + (1 - t) x0, and v_theta(x_t, t, s) is regressed onto x1 - x0. Sampling integrates
+dx/dt = v_theta from t = 0 (noise) to t = 1 (an action chunk) with Euler (default, 10 steps) or the
+midpoint rule; the number of steps can change at eval time without retraining.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+
+from ilkit.policies.heads.base import Head, check_option, fill_padding, masked_mean
+from ilkit.policies.heads.denoiser import Denoiser
+
+Velocity = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (x (B, D), t (B,)) -> v (B, D)
+
+
+def integrate(velocity: Velocity, x0: torch.Tensor, steps: int, method: str = "euler") -> torch.Tensor:
+    """Integrates dx/dt = velocity(x, t) from t = 0 to 1 in ``steps`` equal steps (euler or midpoint)."""
+    x, dt = x0, 1.0 / steps
+    for i in range(steps):
+        t = torch.full((x.shape[0],), i * dt, device=x.device, dtype=x.dtype)
+        if method == "euler":
+            x = x + dt * velocity(x, t)
+        else:
+            x_mid = x + 0.5 * dt * velocity(x, t)
+            x = x + dt * velocity(x_mid, t + 0.5 * dt)
+    return x
+
+
+class FlowHead(Head):
+    """Options: ``inference_steps`` (10), ``integrator`` (euler|midpoint), ``time_sampling``
+    (uniform|logit-normal), ``hidden`` (256), ``depth`` (3) of the velocity network."""
+
+    name = "flow"
+    has_mode = False
+    has_steps = True
+
+    def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, inference_steps: int = 10,
+                 integrator: str = "euler", time_sampling: str = "uniform", hidden: int = 256, depth: int = 3) -> None:
+        super().__init__(feature_dim, action_dim, chunk, choices)
+        check_option(self.name, "inference_steps", inference_steps, isinstance(inference_steps, int) and inference_steps >= 1,
+                     "use an integer >= 1")
+        check_option(self.name, "integrator", integrator, integrator in ("euler", "midpoint"), "use euler or midpoint")
+        check_option(self.name, "time_sampling", time_sampling, time_sampling in ("uniform", "logit-normal"),
+                     "use uniform or logit-normal")
+        self.inference_steps, self.integrator, self.time_sampling = int(inference_steps), integrator, time_sampling
+        self.net = Denoiser(chunk * action_dim, feature_dim, hidden, depth)
+
+    def loss(self, features, actions, is_pad):
+        B = actions.shape[0]
+        x1 = fill_padding(actions, is_pad).flatten(1)  # (B, k*Da)
+        x0 = torch.randn_like(x1)
+        if self.time_sampling == "uniform":
+            t = torch.rand(B, device=x1.device)
+        else:
+            t = torch.sigmoid(torch.randn(B, device=x1.device))  # logit-normal(0, 1): more weight mid-path
+        xt = t[:, None] * x1 + (1 - t[:, None]) * x0
+        err = (self.net(xt, t, features) - (x1 - x0)).pow(2).view(B, self.chunk, self.action_dim).mean(-1)  # (B, k)
+        loss = masked_mean(err, is_pad)
+        return loss, {"flow_mse": loss.item()}
+
+    def sample(self, features, n, generator=None):
+        B = features.shape[0]
+        feats = features.repeat_interleave(n, 0)  # (B*n, F)
+        x0 = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
+        x1 = integrate(lambda x, t: self.net(x, t, feats), x0, self.inference_steps, self.integrator)
+        return x1.view(B, n, self.chunk, self.action_dim)
