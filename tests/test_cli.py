@@ -73,6 +73,7 @@ def test_demo_runs_small(tmp_path):
     agents = [r["agent"] for r in out["rows"]]
     assert agents[0] == "expert" and "bc-mse" in agents
     assert (tmp_path / "demo" / "rollouts.png").is_file()
+    assert len(agents) == 3 and (tmp_path / "demo" / "histograms.png").is_file()  # mse vs the expressive head
 
 
 def test_eval_inference_options(tmp_path):

@@ -140,6 +140,9 @@ def run_multimodal(out: str | Path, cfg: MultimodalConfig, log=print) -> dict[st
                "left_fraction": report.left_fraction, "right_fraction": report.right_fraction,
                "ms_per_decision": ms_per_decision(policy, state), "train_seconds": res.seconds, "params": policy.num_params()}
         rows.append(row)
+        # written after every head, so a long run that is stopped still leaves what it measured
+        (out / "results.json").write_text(json.dumps({"bench": "multimodal", "partial": True, "config": asdict(cfg),
+                                                      "rows": rows}, indent=2) + "\n")
         log(f"[multimodal] {name}: success {row['success_rate']:.2f}, collision {row['collision_rate']:.2f}, "
             f"left {row['left_fraction']:.2f} ({res.seconds:.0f}s training)")
     hist = save_action_histograms(samples, demo_actions, out / "fork_histograms.png")

@@ -5,6 +5,7 @@
     sample(obs, n)             -> (B, n, k, Da)           n draws from the head's distribution
     select_action(obs)         -> (Da,)                   one env step, always through an executor
     reset()                                               clears the executor and history
+    set_inference(deterministic=, steps=)                 eval-time sampling options (not saved)
 
 ``forward`` stays the modules' own. Data flows one way: dataset -> normalizer -> backbone -> head.
 """
