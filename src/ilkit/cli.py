@@ -20,6 +20,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: each prints a table, --json prints one JSON object last.")
 app.add_typer(bench_app, name="bench")
 
+DEFAULT_CHUNKING_POLICY = "mdn"  # = ilkit.bench.chunking.DEFAULT_POLICY (kept here so --help needs no torch import)
 EnvKwargs = typer.Option(None, "--env-kwargs", help="Env options as key=value (repeatable), e.g. perturb=0.5.")
 
 
@@ -256,7 +257,7 @@ def bench_chunking(
     chunks: str = typer.Option("1,4,8,16", "--chunks", help="Comma-separated chunk lengths k."),
     executors: str = typer.Option("open-loop,receding:1,receding:k/2,ensemble:0.01,blend:k/2", "--executors",
                                   help="Comma-separated executor specs; k/2 resolves per chunk length."),
-    policy: str = typer.Option("mse", "--policy", help="Head trained for every (env, k)."),
+    policy: str = typer.Option(DEFAULT_CHUNKING_POLICY, "--policy", help="Head trained for every (env, k)."),
     demos: int = typer.Option(100, "--demos", help="Expert demos per env."),
     steps: int = typer.Option(2000, "--steps", help="Training steps per policy."),
     hidden: int = typer.Option(128, "--hidden", help="Backbone width."),

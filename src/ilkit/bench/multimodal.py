@@ -97,14 +97,16 @@ def decision_point(ds: Dataset) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ms_per_decision(policy: Policy, obs: np.ndarray, repeats: int = 50) -> float:
-    """Median wall time of one ``predict_action_chunk`` on a batch of one (after a warm-up call)."""
-    x = torch.from_numpy(np.repeat(obs[None, None], policy.config.n_obs, axis=1)).float()
-    gen = torch.Generator().manual_seed(0)
-    policy.predict_action_chunk(x, generator=gen)
+    """Median wall time of one decision (a fresh chunk query, batch of one) through a Controller."""
+    from ilkit.execute.controller import Controller
+
+    ctrl = Controller(policy, num_envs=1, execute="receding:1", seed=0)  # receding:1 queries on every act
+    batch = obs[None]
+    ctrl.act(batch)  # warm-up
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        policy.predict_action_chunk(x, generator=gen)
+        ctrl.act(batch)
         times.append(time.perf_counter() - start)
     return 1000 * statistics.median(times)
 
