@@ -108,10 +108,9 @@ def run_compounding(cfg: CompoundingConfig, workdir: str | Path | None = None) -
 
 def save_plot(result: dict[str, Any], path: str | Path) -> Path:
     """Log-log plot of cost vs horizon, one line per method, with the fitted exponent in the legend."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from ilkit.eval.plots import save_figure  # selects the Agg backend
 
     fig, ax = plt.subplots(figsize=(4.5, 3.4))
     for m, style in (("bc", "o-"), ("dagger", "s-")):
@@ -120,9 +119,4 @@ def save_plot(result: dict[str, Any], path: str | Path) -> Path:
     ax.set_xlabel("horizon T")
     ax.set_ylabel("total cost (sum of squared lateral error)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

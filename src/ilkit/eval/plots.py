@@ -45,17 +45,22 @@ def draw_fork_rollouts(ax: plt.Axes, results: Sequence[EpisodeResult], title: st
     ax.set_yticks([])
 
 
+def save_figure(fig: plt.Figure, path: str | Path, dpi: int = 120) -> Path:
+    """Lays out, writes (creating the folder) and closes a figure."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def save_fork_rollouts(panels: dict[str, Sequence[EpisodeResult]], path: str | Path) -> Path:
     """One panel per agent (title -> episodes), side by side, saved as PNG."""
     fig, axes = plt.subplots(1, len(panels), figsize=(2.6 * len(panels), 5.2), squeeze=False)
     for ax, (title, results) in zip(axes[0], panels.items()):
         draw_fork_rollouts(ax, results, title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def save_action_histograms(samples: dict[str, np.ndarray], demo: np.ndarray, path: str | Path, xlabel: str = "steering") -> Path:
@@ -68,9 +73,4 @@ def save_action_histograms(samples: dict[str, np.ndarray], demo: np.ndarray, pat
         ax.set_title(name, fontsize=9)
         ax.set_xlabel(xlabel)
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -94,6 +94,53 @@ class EpisodeResult:
         return bool(self.info.get("is_success", self.info.get("success", False)))
 
 
+class EpisodeBuffer:
+    """Per-step records of one running episode; ``finish`` turns them into an EpisodeResult."""
+
+    def __init__(self, index: int, seed: int, first_frame: np.ndarray | None = None) -> None:
+        self.index, self.seed = index, seed
+        self.obs: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self.rewards: list[float] = []
+        self.terminated: list[bool] = []
+        self.truncated: list[bool] = []
+        self.extras: dict[str, list] = {}
+        self.frames: list[np.ndarray] = [] if first_frame is None else [first_frame]
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, terminated: bool, truncated: bool,
+            extras: dict[str, np.ndarray], slot: int) -> None:
+        """Records one step; ``extras`` holds the agent's (B, ...) arrays, of which row ``slot`` is ours."""
+        self.obs.append(obs)
+        self.actions.append(action)
+        self.rewards.append(float(reward))
+        self.terminated.append(bool(terminated))
+        self.truncated.append(bool(truncated))
+        for k, v in extras.items():
+            self.extras.setdefault(k, []).append(v[slot])
+
+    def finish(self, info: dict[str, Any], max_steps: int | None) -> EpisodeResult | None:
+        """The finished episode, or None while it runs (``max_steps`` truncates it)."""
+        if max_steps is not None and len(self) >= max_steps and not self.terminated[-1]:
+            self.truncated[-1] = True
+        if not (self.terminated[-1] or self.truncated[-1]):
+            return None
+        return EpisodeResult(
+            index=self.index, seed=self.seed, obs=np.stack(self.obs), actions=np.stack(self.actions),
+            rewards=np.asarray(self.rewards, np.float32), terminated=np.asarray(self.terminated),
+            truncated=np.asarray(self.truncated), info=dict(info),
+            extras={k: np.stack(v) for k, v in self.extras.items()}, frames=self.frames,
+        )
+
+
+def stack_active(obs: Sequence[Any], active: np.ndarray) -> np.ndarray:
+    """The (B, *obs_shape) batch an agent sees: idle slots get zeros of the right shape."""
+    proto = next(o for o, a in zip(obs, active) if a)
+    return np.stack([o if a else np.zeros_like(proto) for o, a in zip(obs, active)])
+
+
 def run_episodes(
     make_env: Callable[[], gym.Env],
     make_agent: Callable[[list[gym.Env]], Agent],
@@ -128,7 +175,7 @@ def run_episodes(
         agent = PolicyAgent(agent, len(envs))
     slot_episode = [-1] * len(envs)  # episode index running in each slot
     obs = [None] * len(envs)
-    buffers: list[dict[str, list]] = [{} for _ in envs]
+    buffers: list[EpisodeBuffer | None] = [None] * len(envs)
     results: list[EpisodeResult | None] = [None] * n
     next_episode = 0
 
@@ -143,43 +190,24 @@ def run_episodes(
         o, _ = envs[slot].reset(seed=int(seeds[e]))
         agent.reset(slot, int(agent_seeds[e]))
         obs[slot] = o
-        buffers[slot] = {"obs": [], "actions": [], "rewards": [], "terminated": [], "truncated": [], "frames": [], "extras": {}}
-        if e < render_episodes:
-            buffers[slot]["frames"].append(envs[slot].render())
+        buffers[slot] = EpisodeBuffer(e, int(seeds[e]), envs[slot].render() if e < render_episodes else None)
 
     for slot in range(len(envs)):
         start(slot)
     while any(e >= 0 for e in slot_episode):
         active = np.array([e >= 0 for e in slot_episode])
-        proto = next(o for o, a in zip(obs, active) if a)
-        batch = np.stack([o if a else np.zeros_like(proto) for o, a in zip(obs, active)])
-        actions = agent.act(batch, active)
+        actions = agent.act(stack_active(obs, active), active)
         extras = getattr(agent, "step_extras", None) or {}
         for slot in np.flatnonzero(active):
             buf = buffers[slot]
             o2, r, term, trunc, info = envs[slot].step(to_env_action(actions[slot], envs[slot].action_space))
-            buf["obs"].append(obs[slot])
-            buf["actions"].append(actions[slot])
-            buf["rewards"].append(r)
-            buf["terminated"].append(term)
-            buf["truncated"].append(trunc)
-            for k, v in extras.items():
-                buf["extras"].setdefault(k, []).append(v[slot])
-            if buf["frames"]:
-                buf["frames"].append(envs[slot].render())
+            buf.add(obs[slot], actions[slot], r, term, trunc, extras, slot)
+            if buf.frames:
+                buf.frames.append(envs[slot].render())
             obs[slot] = o2
-            if max_steps is not None and len(buf["actions"]) >= max_steps and not term:
-                trunc = True
-                buf["truncated"][-1] = True
-            if term or trunc:
-                e = slot_episode[slot]
-                res = EpisodeResult(
-                    index=e, seed=int(seeds[e]), obs=np.stack(buf["obs"]), actions=np.stack(buf["actions"]),
-                    rewards=np.asarray(buf["rewards"], np.float32), terminated=np.asarray(buf["terminated"]),
-                    truncated=np.asarray(buf["truncated"]), info=dict(info),
-                    extras={k: np.stack(v) for k, v in buf["extras"].items()}, frames=buf["frames"],
-                )
-                results[e] = res
+            res = buf.finish(info, max_steps)
+            if res is not None:
+                results[res.index] = res
                 if on_episode is not None:
                     on_episode(res)
                 start(slot)

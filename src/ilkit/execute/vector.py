@@ -90,7 +90,7 @@ def run_episodes_parallel(
     on_episode: Callable[["EpisodeResult"], None] | None,
 ) -> list["EpisodeResult"]:
     """``run_episodes`` with each env in its own process; see the module docstring."""
-    from ilkit.execute.rollout import EpisodeResult, to_env_action
+    from ilkit.execute.rollout import EpisodeBuffer, EpisodeResult, stack_active, to_env_action
 
     n = len(seeds)
     width = max(1, min(num_envs, n))
@@ -100,7 +100,7 @@ def run_episodes_parallel(
     vec = gym.vector.AsyncVectorEnv([lambda: _slot_env(make_env)] * width, shared_memory=False, context=_context(),
                                     autoreset_mode=gym.vector.AutoresetMode.DISABLED)
     slot_episode = [-1] * width
-    buffers: list[dict[str, list]] = [{} for _ in range(width)]
+    buffers: list[EpisodeBuffer | None] = [None] * width
     results: list[EpisodeResult | None] = [None] * n
     obs: list[Any] = [None] * width
     next_episode = 0
@@ -138,17 +138,13 @@ def run_episodes_parallel(
         for slot in np.flatnonzero(reset_mask):
             obs[slot] = batch_obs[slot]
             info = _unbatch(infos, slot)
-            buffers[slot] = {"obs": [], "actions": [], "rewards": [], "terminated": [], "truncated": [], "frames": [], "extras": {}}
-            if FRAME in info:
-                buffers[slot]["frames"].append(info[FRAME])
+            buffers[slot] = EpisodeBuffer(slot_episode[slot], int(seeds[slot_episode[slot]]), info.get(FRAME))
 
     try:
         refill(list(range(width)))
         while any(e >= 0 for e in slot_episode):
             active = np.array([e >= 0 for e in slot_episode])
-            proto = next(o for o, a in zip(obs, active) if a)
-            batch = np.stack([o if a else np.zeros_like(proto) for o, a in zip(obs, active)])
-            actions = agent.act(batch, active)
+            actions = agent.act(stack_active(obs, active), active)
             extras = getattr(agent, "step_extras", None) or {}
             env_actions = [to_env_action(actions[s], space) if active[s] else space.sample() for s in range(width)]
             if isinstance(space, gym.spaces.Discrete):
@@ -161,28 +157,13 @@ def run_episodes_parallel(
                 buf = buffers[slot]
                 info = _unbatch(infos, slot)
                 term, trunc = bool(terms[slot]), bool(truncs[slot])
-                buf["obs"].append(obs[slot])
-                buf["actions"].append(actions[slot])
-                buf["rewards"].append(float(rewards[slot]))
-                buf["terminated"].append(term)
-                buf["truncated"].append(trunc)
-                for k, v in extras.items():
-                    buf["extras"].setdefault(k, []).append(v[slot])
+                buf.add(obs[slot], actions[slot], float(rewards[slot]), term, trunc, extras, slot)
                 if FRAME in info:
-                    buf["frames"].append(info.pop(FRAME))
+                    buf.frames.append(info.pop(FRAME))
                 obs[slot] = next_obs[slot]
-                if max_steps is not None and len(buf["actions"]) >= max_steps and not term:
-                    trunc = True
-                    buf["truncated"][-1] = True
-                if term or trunc:
-                    e = slot_episode[slot]
-                    res = EpisodeResult(
-                        index=e, seed=int(seeds[e]), obs=np.stack(buf["obs"]), actions=np.stack(buf["actions"]),
-                        rewards=np.asarray(buf["rewards"], np.float32), terminated=np.asarray(buf["terminated"]),
-                        truncated=np.asarray(buf["truncated"]), info=info,
-                        extras={k: np.stack(v) for k, v in buf["extras"].items()}, frames=buf["frames"],
-                    )
-                    results[e] = res
+                res = buf.finish(info, max_steps)
+                if res is not None:
+                    results[res.index] = res
                     if on_episode is not None:
                         on_episode(res)
                     finished.append(int(slot))
