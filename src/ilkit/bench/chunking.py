@@ -176,7 +176,7 @@ def brittleness_checks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for spec in ("open-loop", "receding:1", "receding:k/2"):
             clean, hit = success(env, 0.0, k, spec), success(env, p, k, spec)
             if clean is not None and hit is not None:
-                drops[spec] = clean - hit
+                drops[spec] = round(clean - hit, 6)  # success rates are multiples of 1/episodes: no float ties
         if "open-loop" not in drops or len(drops) < 2:
             continue
         best_receding = min(v for s, v in drops.items() if s != "open-loop")
