@@ -1,4 +1,4 @@
-"""Head options beyond the defaults: ar's bins, diffusion's x0-prediction, flow's integrator and times."""
+"""Head options beyond the defaults: ar's bins, diffusion's epsilon-prediction, flow's integrator and times."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def test_ar_quantile_bins_survive_save_load(tmp_path):
     assert torch.equal(load_policy(tmp_path / "r").head.centres, policy.head.centres)
 
 
-@pytest.mark.parametrize("name,kwargs", [("diffusion", {"prediction": "sample"}), ("flow", {"integrator": "midpoint",
+@pytest.mark.parametrize("name,kwargs", [("diffusion", {"prediction": "epsilon"}), ("flow", {"integrator": "midpoint",
                                                                                          "time_sampling": "logit-normal"})])
 def test_variants_stay_bimodal(name, kwargs):
     TOY_KWARGS_BACKUP = dict(TOY_KWARGS[name])

@@ -24,7 +24,8 @@ def cosine_alpha_bar(T: int, s: float = 0.008) -> torch.Tensor:
 
 
 class DiffusionHead(Head):
-    """Options: ``train_steps`` (T, 100), ``inference_steps`` (10), ``prediction`` (epsilon|sample),
+    """Options: ``train_steps`` (T, 100), ``inference_steps`` (10), ``prediction`` (sample = x0, the default:
+    100% vs 91% for epsilon on bench multimodal at 10 DDIM steps; or epsilon),
     ``clip_sample`` (True), ``hidden`` (256), ``depth`` (3) of the denoiser."""
 
     name = "diffusion"
@@ -32,7 +33,7 @@ class DiffusionHead(Head):
     has_steps = True
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, train_steps: int = 100,
-                 inference_steps: int = 10, prediction: str = "epsilon", clip_sample: bool = True, hidden: int = 256,
+                 inference_steps: int = 10, prediction: str = "sample", clip_sample: bool = True, hidden: int = 256,
                  depth: int = 3) -> None:
         super().__init__(feature_dim, action_dim, chunk, choices)
         check_option(self.name, "train_steps", train_steps, isinstance(train_steps, int) and train_steps >= 2, "use an integer >= 2")
