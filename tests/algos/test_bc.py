@@ -54,3 +54,16 @@ def test_bad_config_and_mismatched_checkpoint(fork_dataset, tmp_path):
     (tmp_path / "r" / "config.json").write_text(json.dumps(cfg))
     with pytest.raises(IlkitError, match="does not match config.json"):
         load_policy(tmp_path / "r")
+
+
+def test_checkpoint_on_a_mismatched_env_is_one_line(fork_dataset, tmp_path):
+    from ilkit.envs import make_env
+    from ilkit.policies.checkpoint import check_env_compatible
+
+    policy, _ = train_on_dataset(fork_dataset, "mse", TrainConfig(steps=1, progress=False), tmp_path / "r", hidden=8, depth=1)
+    check_env_compatible(load_policy(tmp_path / "r"), make_env("fork"), "fork")  # the training env is fine
+    with pytest.raises(IlkitError, match=r"on fork-discrete: policy has continuous actions but the env has Discrete\(5\)") as err:
+        check_env_compatible(policy, make_env("fork-discrete"), "on fork-discrete")
+    assert "\n" not in str(err.value)
+    with pytest.raises(IlkitError, match=r"on track: policy expects observations of shape \(6,\) but the env gives \(2,\)"):
+        check_env_compatible(policy, make_env("track"), "on track")
