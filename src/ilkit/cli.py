@@ -9,7 +9,7 @@ from __future__ import annotations
 import logging
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -22,6 +22,14 @@ app.add_typer(bench_app, name="bench")
 
 DEFAULT_CHUNKING_POLICY = "mdn"  # = ilkit.bench.chunking.DEFAULT_POLICY (kept here so --help needs no torch import)
 EnvKwargs = typer.Option(None, "--env-kwargs", help="Env options as key=value (repeatable), e.g. perturb=0.5.")
+
+
+def parse_list(text: str, kind: type, option: str) -> tuple[Any, ...]:
+    """'1,4,8' -> (1, 4, 8); a one-line error naming the option otherwise."""
+    try:
+        return tuple(kind(v.strip()) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise IlkitError(f"{option} {text!r}: expected comma-separated {kind.__name__} values") from None
 
 
 def _out(obj: dict, as_json: bool, text: str) -> None:
@@ -269,7 +277,7 @@ def bench_chunking(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Chunk length x executor: success, queries, compute and smoothness, with and without perturbation."""
-    from ilkit.bench.chunking import ChunkingConfig, parse_list, render_text, run_chunking
+    from ilkit.bench.chunking import ChunkingConfig, render_text, run_chunking
 
     cfg = ChunkingConfig(
         envs=parse_list(envs, str, "--envs") if envs else (), perturb=parse_list(perturb, float, "--perturb"),
@@ -296,11 +304,7 @@ def bench_compounding(
     from ilkit.bench.compounding import CompoundingConfig, run_compounding, save_plot
     from ilkit.eval.report import table
 
-    try:
-        hs = tuple(int(h) for h in horizons.split(","))
-    except ValueError:
-        raise IlkitError(f"--horizons {horizons!r}: expected integers separated by commas") from None
-    res = run_compounding(CompoundingConfig(horizons=hs, steps=steps, seed=seed))
+    res = run_compounding(CompoundingConfig(horizons=parse_list(horizons, int, "--horizons"), steps=steps, seed=seed))
     save_plot(res, plot)
     e, p = res["exponents"], res["pass"]
     text = table(res["rows"], ["method", "horizon", "cost", "expert_labels"]) + (
@@ -323,12 +327,9 @@ def bench_dagger(
     from ilkit.bench.dagger import BenchConfig, run_bench
     from ilkit.eval.report import table
 
-    try:
-        demos = tuple(int(n) for n in bc_demos.split(","))
-    except ValueError:
-        raise IlkitError(f"--bc-demos {bc_demos!r}: expected integers separated by commas") from None
+    demos = parse_list(bc_demos, int, "--bc-demos")
     cfg = BenchConfig.quick(seed) if quick else BenchConfig(seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos)
-    rows, verdicts, skipped = run_bench([e for e in envs.split(",") if e], cfg)
+    rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
     _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped}, json_out, "\n".join(lines))
@@ -357,7 +358,7 @@ def bench_suite(
     """Collect demos, train and evaluate per task against the expert on the same seeds; targets pass/fail."""
     from ilkit.bench.suite import DEFAULT_TASKS, SuiteConfig, run_suite
 
-    names = [t.strip() for item in tasks or [] for t in item.split(",") if t.strip()] or list(DEFAULT_TASKS)
+    names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or list(DEFAULT_TASKS)
     cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
                       batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, execute=execute,
                       episodes=episodes, num_envs=num_envs, seed=seed, out=str(out))
@@ -380,7 +381,7 @@ def bench_multimodal(
     from ilkit.bench.multimodal import MultimodalConfig, format_report, run_multimodal
 
     cfg = MultimodalConfig(demos=demos, steps=steps, chunk=chunk, episodes=episodes, seed=seed,
-                           **({"heads": tuple(h.strip() for h in heads.split(",") if h.strip())} if heads else {}))
+                           **({"heads": parse_list(heads, str, "--heads")} if heads else {}))
     result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
     _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))
 

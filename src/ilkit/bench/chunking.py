@@ -223,11 +223,3 @@ def render_text(rows: list[dict[str, Any]], summary: dict[str, Any]) -> str:
                      f"perturb={c['perturb']:g}: success drop {drops} (open loop should drop more than receding)")
     lines.append(f"policy {summary['policy']}; figure: {summary['figure']}; {summary['wall_seconds']:.0f}s in all")
     return "\n".join(lines)
-
-
-def parse_list(text: str, kind: type, option: str) -> tuple[Any, ...]:
-    """'1,4,8' -> (1, 4, 8); a one-line error naming the option otherwise."""
-    try:
-        return tuple(kind(v.strip()) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise IlkitError(f"{option} {text!r}: expected comma-separated {kind.__name__} values") from None
