@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ilkit.bench.compounding import fit_exponent
+from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
 from ilkit.bench.dagger import BenchConfig, labels_to_reach, resolvable, run_bench, verdicts
 
 
@@ -11,6 +11,18 @@ def test_fit_exponent_recovers_power_laws():
     T = np.array([25, 50, 100, 200, 400])
     assert fit_exponent(T, 3e-4 * T ** 2) == pytest.approx(2.0)
     assert fit_exponent(T, 0.1 * T) == pytest.approx(1.0)
+
+
+def test_compounding_rows_use_the_geometric_mean_of_the_repeats(tmp_path):
+    cfg = CompoundingConfig(horizons=(8, 16), episodes=2, init_demos=1, rounds=1, per_round=1, steps=10, hidden=8, depth=1,
+                            eval_episodes=2, seeds=2)
+    res = run_compounding(cfg, tmp_path)
+    assert [(r["method"], r["horizon"]) for r in res["rows"]] == [("bc", 8), ("dagger", 8), ("bc", 16), ("dagger", 16)]
+    for r in res["rows"]:
+        assert len(r["cost_per_seed"]) == 2 and r["cost"] == pytest.approx(geometric_mean(r["cost_per_seed"]))
+    assert res["rows"][0]["expert_labels"] == res["rows"][1]["expert_labels"] == 16  # labels matched: 2 episodes x T
+    assert len(res["exponents_per_seed"]["bc"]) == 2 and res["noise"] == 0.3
+    assert geometric_mean([1e-2, 1e2]) == pytest.approx(1.0)
 
 
 def row(method, sampler, labels, success):

@@ -38,3 +38,23 @@ def test_feed_forward_with_a_small_bias_drifts_without_feedback():
     expert = make_expert("track", env)
     errs, _ = rollout(env, lambda o: expert.act(o) + 0.1)  # the same eps with feedback stays bounded
     assert np.abs(errs).max() < 0.05
+
+
+def test_noise_is_seeded_and_the_expert_corrects_it():
+    env = make_env("track", horizon=200, noise=0.3)
+    expert = make_expert("track", env)
+    a, _ = rollout(env, expert.act, seed=3)
+    b, _ = rollout(env, expert.act, seed=3)
+    assert np.array_equal(a, b) and np.abs(a).max() > 0.01  # reproducible, and the noise does move the car
+    assert np.abs(a).max() < 0.1  # feedback keeps the error stationary: about DT * noise / sqrt(1 - 0.25)
+
+
+def test_noise_without_feedback_is_a_random_walk():
+    env = make_env("track", horizon=400, noise=0.3)
+    finals = np.array([rollout(env, lambda o: np.array([o[1]], np.float32), seed=s)[0][-1] for s in range(40)])
+    assert np.std(finals) == pytest.approx(0.1 * 0.3 * np.sqrt(400), rel=0.35)  # std grows like sqrt(T)
+
+
+def test_negative_noise_is_refused():
+    with pytest.raises(ValueError, match="noise must be >= 0"):
+        make_env("track", noise=-1)

@@ -2,9 +2,15 @@
 
 For each horizon T, BC trains on ``episodes`` expert episodes of length T; DAgger starts from
 ``init_demos`` of them and adds ``rounds`` x ``per_round`` learner rollouts relabelled by the expert,
-so both use exactly ``episodes * T`` expert labels. Cost = sum over the episode of the squared lateral
-error, averaged over the evaluation episodes. A straight-line fit of log cost on log T gives the
-exponents: theory says about 2 for BC (errors add up unchecked) and about 1 for DAgger.
+so both use exactly ``episodes * T`` expert labels. The per-step error is controlled: the expert
+demonstrates on a calm road (``noise=0``), and every learner drives (in DAgger's rollouts and in
+evaluation) with actuation noise ``noise`` (Track-v0's option), so BC and DAgger make the same
+per-step error and differ only in how they react to it. Cost = sum over the episode of the squared
+lateral error, averaged over the evaluation episodes. Repeats (``seeds``: demos and network
+initialisations) are combined by the geometric mean, the average in log space where the exponent is
+fitted, so one runaway repeat does not set the slope alone; a straight-line fit of log cost on log T
+over every repeat gives the exponents: theory says about 2 for BC (errors add up unchecked) and about
+1 for DAgger.
 """
 
 from __future__ import annotations
@@ -42,8 +48,10 @@ class CompoundingConfig:
     beta: str = "exponential:0.5"
     """DAgger's mixture schedule (Ross et al.'s beta_i = p^i)."""
     eval_episodes: int = 16
-    seeds: int = 2
-    """Independent repeats (demo seeds and network initialisations); costs are averaged over them."""
+    noise: float = 0.3
+    """The learners' actuation noise (std of a per-step Gaussian on the action); 0 leaves only fit error."""
+    seeds: int = 4
+    """Independent repeats (demo seeds and network initialisations), combined by the geometric mean."""
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -54,13 +62,19 @@ class CompoundingConfig:
 
 
 def fit_exponent(horizons: Sequence[float], costs: Sequence[float]) -> float:
-    """Slope of log(cost) against log(T) by least squares."""
+    """Slope of log(cost) against log(T) by least squares (pass repeated horizons for several repeats)."""
     x, y = np.log(np.asarray(horizons, float)), np.log(np.maximum(np.asarray(costs, float), 1e-12))
     return float(np.polyfit(x, y, 1)[0])
 
 
+def geometric_mean(values: Sequence[float]) -> float:
+    """exp(mean(log v)): the per-horizon cost whose log is the mean of the repeats' logs."""
+    return float(np.exp(np.mean(np.log(np.maximum(np.asarray(values, float), 1e-12)))))
+
+
 def _cost(policy: Any, T: int, cfg: CompoundingConfig) -> float:
-    rep, results = evaluate_policy(policy, "track", cfg.eval_episodes, seed=50_000, env_kwargs={"horizon": T})
+    kw = {"horizon": T, "noise": cfg.noise}
+    rep, results = evaluate_policy(policy, "track", cfg.eval_episodes, seed=50_000, env_kwargs=kw)
     return float(np.mean([-r.total_return for r in results]))
 
 
@@ -74,7 +88,8 @@ def _one(T: int, seed: int, cfg: CompoundingConfig, root: Path) -> tuple[float, 
     ds = Dataset(data)
     bc, _ = train_on_dataset(ds, "mse", tcfg, None, hidden=cfg.hidden, depth=cfg.depth)
     dcfg = DaggerConfig(env="track", data=str(data), rounds=cfg.rounds, episodes_per_round=cfg.per_round, beta=cfg.beta,
-                        steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, eval_episodes=2, seed=seed, env_kwargs=kw)
+                        steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, eval_episodes=2, seed=seed,
+                        env_kwargs={**kw, "noise": cfg.noise})  # the learner rolls out with its per-step error
     # DAgger's demos are the first init_demos of the same dataset: a sub-dataset keeps the label count exact.
     init = root / f"init_T{T}_s{seed}"
     if not (init / "meta" / "info.json").is_file():
@@ -94,29 +109,40 @@ def run_compounding(cfg: CompoundingConfig, workdir: str | Path | None = None) -
     rows: list[dict[str, Any]] = []
     for T in cfg.horizons:
         runs = [_one(int(T), cfg.seed + k, cfg, root) for k in range(cfg.seeds)]
-        rows.append({"method": "bc", "horizon": int(T), "cost": float(np.mean([r[0] for r in runs])), "expert_labels": runs[0][1],
-                     "cost_per_seed": [r[0] for r in runs]})
-        rows.append({"method": "dagger", "horizon": int(T), "cost": float(np.mean([r[2] for r in runs])), "expert_labels": runs[0][3],
-                     "cost_per_seed": [r[2] for r in runs]})
-    exps = {m: fit_exponent([r["horizon"] for r in rows if r["method"] == m], [r["cost"] for r in rows if r["method"] == m])
-            for m in ("bc", "dagger")}
+        for method, i in (("bc", 0), ("dagger", 2)):
+            per_seed = [r[i] for r in runs]
+            rows.append({"method": method, "horizon": int(T), "cost": geometric_mean(per_seed), "expert_labels": runs[0][i + 1],
+                         "cost_per_seed": per_seed})
+    exps, per_seed_exps = {}, {}
+    for m in ("bc", "dagger"):
+        mine = [r for r in rows if r["method"] == m]
+        exps[m] = fit_exponent([r["horizon"] for r in mine for _ in r["cost_per_seed"]], [c for r in mine for c in r["cost_per_seed"]])
+        per_seed_exps[m] = [fit_exponent([r["horizon"] for r in mine], [r["cost_per_seed"][k] for r in mine]) for k in range(cfg.seeds)]
     passed = {"bc": exps["bc"] >= TARGET_BC, "dagger": exps["dagger"] <= TARGET_DAGGER}
     if tmp is not None:
         tmp.cleanup()
-    return {"rows": rows, "exponents": exps, "targets": {"bc_min": TARGET_BC, "dagger_max": TARGET_DAGGER}, "pass": passed}
+    return {"rows": rows, "exponents": exps, "exponents_per_seed": per_seed_exps, "noise": cfg.noise,
+            "targets": {"bc_min": TARGET_BC, "dagger_max": TARGET_DAGGER}, "pass": passed}
 
 
 def save_plot(result: dict[str, Any], path: str | Path) -> Path:
-    """Log-log plot of cost vs horizon, one line per method, with the fitted exponent in the legend."""
+    """Log-log plot of cost vs horizon: each repeat faint, the geometric mean joined, fitted exponents in the legend."""
     import matplotlib.pyplot as plt
 
     from ilkit.eval.plots import save_figure  # selects the Agg backend
 
-    fig, ax = plt.subplots(figsize=(4.5, 3.4))
-    for m, style in (("bc", "o-"), ("dagger", "s-")):
-        pts = [(r["horizon"], r["cost"]) for r in result["rows"] if r["method"] == m]
-        ax.loglog(*zip(*pts), style, label=f"{m} (slope {result['exponents'][m]:.2f})")
+    fig, ax = plt.subplots(figsize=(4.8, 3.6))
+    for m, style, colour in (("bc", "o-", "C0"), ("dagger", "s-", "C1")):
+        rows = [r for r in result["rows"] if r["method"] == m]
+        for r in rows:
+            ax.scatter([r["horizon"]] * len(r["cost_per_seed"]), r["cost_per_seed"], s=8, color=colour, alpha=0.35, lw=0)
+        ax.loglog([r["horizon"] for r in rows], [r["cost"] for r in rows], style, color=colour,
+                  label=f"{m} (slope {result['exponents'][m]:.2f})")
+    horizons = sorted({r["horizon"] for r in result["rows"]})
+    ax.set_xticks(horizons, [str(h) for h in horizons])
+    ax.xaxis.set_minor_locator(plt.NullLocator())
     ax.set_xlabel("horizon T")
     ax.set_ylabel("total cost (sum of squared lateral error)")
+    ax.set_title(f"Track-v0, learner noise {result.get('noise', 0):g}", fontsize=9)
     ax.legend(fontsize=8)
     return save_figure(fig, path, dpi=110)

@@ -3,7 +3,12 @@
 The road's centre line x_c(t) bends left and right (a sum of sinusoids with per-episode phases and
 amplitudes). The car moves one step along the road per env step; the action is its lateral velocity::
 
-    x[t+1] = x[t] + DT * clip(a[t], -1, 1)        e[t] = x[t] - x_c(t)   (lateral error)
+    x[t+1] = x[t] + DT * (clip(a[t], -1, 1) + noise * xi[t])    e[t] = x[t] - x_c(t)   (lateral error)
+
+``noise`` (default 0) is the standard deviation of a seeded Gaussian actuation error xi[t] ~ N(0, 1):
+the controlled per-step error of whoever drives. ``ilkit bench compounding`` records the expert's
+demonstrations with ``noise=0`` (the expert never errs, as in the theory) and deploys learners with
+``noise > 0``, so every learner makes the same per-step error and only its reaction to it differs.
 
 Observation (float32, 2): lateral error e[t], road slope c(t) = (x_c(t+1) - x_c(t)) / DT.
 Reward: -e[t+1]^2 per step (the tracking cost); the episode lasts exactly ``horizon`` steps (truncated),
@@ -15,7 +20,8 @@ every state it demonstrates has e = 0. A learner trained on those states learns 
 e != 0: how it reacts to a lateral error is whatever its initialisation left there, nothing taught it
 to steer back. Its errors add up, e grows with t, and the total cost grows faster than T. A learner
 trained on its own states (DAgger) is shown the correction -K e and keeps e bounded, so its cost grows
-like T. (Noisy demonstrations or random start offsets would show BC some corrections; that is the
+like T. With ``noise > 0`` the picture is the textbook one: a learner that does not steer back lets e
+do a random walk (cost ~ T^2 sigma^2), one that does keeps e stationary (cost ~ T sigma^2). (Noisy demonstrations or random start offsets would show BC some corrections; that is the
 DART remedy, deliberately not part of this env.)
 """
 
@@ -39,12 +45,15 @@ class TrackEnv(gym.Env):
 
     metadata = {"render_modes": [], "render_fps": int(1 / DT)}
 
-    def __init__(self, render_mode: str | None = None, horizon: int = 200) -> None:
+    def __init__(self, render_mode: str | None = None, horizon: int = 200, noise: float = 0.0) -> None:
         if render_mode is not None:
             raise ValueError("ilkit/Track-v0 has no render modes")
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if not noise >= 0:
+            raise ValueError(f"noise must be >= 0, got {noise}")
         self.horizon = int(horizon)
+        self.noise = float(noise)
         high = np.array([10.0, 2.0], np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -70,6 +79,8 @@ class TrackEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        if self.noise > 0:
+            a += self.noise * float(self.np_random.standard_normal())
         self._x = float(np.clip(self._x + DT * a, -8.0, 8.0))
         self._t += 1
         err = self._x - self.centre(self._t)
