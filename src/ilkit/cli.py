@@ -50,6 +50,7 @@ def collect(
     seed: int = typer.Option(0, "--seed", help="First env seed; episode i uses seed+i."),
     keep: str = typer.Option("success", "--keep", help="success: keep successful episodes only; all: keep failures too."),
     num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (1 = in this process)."),
+    action_noise: float = typer.Option(0.0, "--action-noise", help="DART: execute expert + noise (std x half-range), record the clean action."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -60,7 +61,7 @@ def collect(
     if num_envs < 1:
         raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
     rep = run_collect(env, out, episodes, seed=seed, expert=expert, keep=keep, env_kwargs=parse_env_kwargs(env_kwargs),
-                      num_envs=num_envs, parallel=num_envs > 1)
+                      num_envs=num_envs, parallel=num_envs > 1, action_noise=action_noise)
     obj = {"dataset": str(rep.dataset), "kept": rep.kept, "attempts": rep.attempts, "successes": rep.successes}
     _out(obj, json_out, f"collected {rep.kept} episodes into {rep.dataset} ({rep.attempts} attempts, {rep.successes} successful)")
 
@@ -90,6 +91,7 @@ def train(
     n_obs: int = typer.Option(1, "--n-obs", help="Observation history length."),
     lr: float = typer.Option(1e-3, "--lr"),
     ema: float = typer.Option(0.0, "--ema", help="EMA decay of weights (0 = off)."),
+    obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on the normalized observations (augmentation; 0 = off)."),
     hidden: int = typer.Option(256, "--hidden"),
     depth: int = typer.Option(3, "--depth"),
     execute: str = typer.Option("open-loop", "--execute", help="Default executor stored in the checkpoint."),
@@ -107,7 +109,7 @@ def train(
     if policy not in HEADS:
         raise IlkitError(f"unknown policy {policy!r}: use one of {', '.join(HEADS)}")
     make_executor(execute, chunk)  # validate before training
-    cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, seed=seed)
+    cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
     _, res = train_on_dataset(Dataset(dataset), policy, cfg, out, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth,
                               execute=execute, head_kwargs=parse_env_kwargs(head_kwargs))
     obj = {"run": str(out), "policy": policy, "steps": steps, "final_loss": res.losses[-1],
@@ -295,7 +297,9 @@ def bench_chunking(
 @bench_app.command("compounding")
 def bench_compounding(
     horizons: str = typer.Option("25,50,100,200,400", "--horizons", help="Comma-separated horizons T."),
-    steps: int = typer.Option(1500, "--steps", help="Training steps per fit."),
+    steps: int = typer.Option(1000, "--steps", help="Training steps per fit."),
+    noise: float = typer.Option(0.3, "--noise", help="Learners' actuation noise (the controlled per-step error; 0: fit error only)."),
+    seeds: int = typer.Option(4, "--seeds", help="Independent repeats, combined by the geometric mean."),
     plot: Path = typer.Option(Path("runs/bench/compounding.png"), "--plot", help="Log-log plot of cost vs T."),
     seed: int = typer.Option(0, "--seed"),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
@@ -304,13 +308,17 @@ def bench_compounding(
     from ilkit.bench.compounding import CompoundingConfig, run_compounding, save_plot
     from ilkit.eval.report import table
 
-    res = run_compounding(CompoundingConfig(horizons=parse_list(horizons, int, "--horizons"), steps=steps, seed=seed))
+    if noise < 0 or seeds < 1:
+        raise IlkitError(f"bench compounding: --noise must be >= 0 and --seeds >= 1, got {noise}, {seeds}")
+    res = run_compounding(CompoundingConfig(horizons=parse_list(horizons, int, "--horizons"), steps=steps, noise=noise, seeds=seeds, seed=seed))
     save_plot(res, plot)
-    e, p = res["exponents"], res["pass"]
+    e, p, ps = res["exponents"], res["pass"], res["exponents_per_seed"]
     text = table(res["rows"], ["method", "horizon", "cost", "expert_labels"]) + (
         f"\nexponent bc {e['bc']:.2f} (target >= 1.6: {'PASS' if p['bc'] else 'FAIL'}), "
-        f"dagger {e['dagger']:.2f} (target <= 1.3: {'PASS' if p['dagger'] else 'FAIL'}); plot {plot}")
-    _out({"bench": "compounding", "rows": res["rows"], "exponents": e, "pass": p, "plot": str(plot)}, json_out, text)
+        f"dagger {e['dagger']:.2f} (target <= 1.3: {'PASS' if p['dagger'] else 'FAIL'}); plot {plot}"
+        f"\nper repeat: bc {', '.join(f'{x:.2f}' for x in ps['bc'])}; dagger {', '.join(f'{x:.2f}' for x in ps['dagger'])}")
+    _out({"bench": "compounding", "rows": res["rows"], "exponents": e, "exponents_per_seed": ps, "noise": res["noise"], "pass": p,
+          "plot": str(plot)}, json_out, text)
 
 
 @bench_app.command("dagger")
@@ -348,6 +356,7 @@ def bench_suite(
     hidden: int = typer.Option(256, "--hidden"),
     depth: int = typer.Option(3, "--depth"),
     lr: float = typer.Option(1e-3, "--lr"),
+    obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on normalized observations in training."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
     episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
     num_envs: int = typer.Option(1, "--num-envs", help="Evaluation envs in parallel (one process each when > 1)."),
@@ -360,7 +369,7 @@ def bench_suite(
 
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or list(DEFAULT_TASKS)
     cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
-                      batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, execute=execute,
+                      batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, obs_noise=obs_noise, execute=execute,
                       episodes=episodes, num_envs=num_envs, seed=seed, out=str(out))
     rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
     _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)

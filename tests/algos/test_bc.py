@@ -67,3 +67,15 @@ def test_checkpoint_on_a_mismatched_env_is_one_line(fork_dataset, tmp_path):
     assert "\n" not in str(err.value)
     with pytest.raises(IlkitError, match=r"on track: policy expects observations of shape \(6,\) but the env gives \(2,\)"):
         check_env_compatible(policy, make_env("track"), "on track")
+
+
+def test_obs_noise_perturbs_normalized_observations_only_when_asked(fork_dataset):
+    from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
+
+    policy, _ = train_on_dataset(fork_dataset, "mse", TrainConfig(steps=1, progress=False), hidden=16, depth=1)
+    batch = {OBS: torch.randn(8, 1, 6), ACTION: torch.rand(8, 1, 1) * 2 - 1, ACTION_IS_PAD: torch.zeros(8, 1, dtype=torch.bool)}
+    clean = [policy.compute_loss(batch)[0].item() for _ in range(2)]
+    noisy = [policy.compute_loss(batch, obs_noise=1.0)[0].item() for _ in range(2)]
+    assert clean[0] == clean[1] and noisy[0] != noisy[1] and noisy[0] != clean[0]
+    with pytest.raises(IlkitError, match="obs_noise must be >= 0"):
+        TrainConfig(obs_noise=-0.1)

@@ -44,3 +44,34 @@ def test_parallel_collect_records_the_same_episodes(tmp_path):
     for ep in common:
         other = by_seed[ep.meta.seed]
         assert (ep.obs == other.obs).all() and (ep.action == other.action).all() and ep.meta.success == other.meta.success
+
+
+def test_dart_noise_moves_the_states_but_records_the_experts_clean_labels(tmp_path):
+    import numpy as np
+    import pytest
+
+    from ilkit.envs.track import TrackExpert
+    from ilkit.errors import IlkitError
+
+    collect("track", tmp_path / "clean", 2, seed=0, env_kwargs={"horizon": 50}, num_envs=1)
+    collect("track", tmp_path / "dart", 2, seed=0, env_kwargs={"horizon": 50}, num_envs=1, action_noise=0.5)
+    collect("track", tmp_path / "again", 2, seed=0, env_kwargs={"horizon": 50}, num_envs=1, action_noise=0.5)
+    clean, dart, again = (list(Dataset(tmp_path / n).iter_episodes()) for n in ("clean", "dart", "again"))
+    expert = TrackExpert()
+    for c, d, a in zip(clean, dart, again):
+        lateral = d.obs[:, 0]
+        assert np.abs(c.obs[:, 0]).max() < 1e-4 < np.abs(lateral).max()  # the noise pushed the car off the line
+        labels = np.stack([expert.act(o) for o in d.obs])
+        np.testing.assert_allclose(d.action, labels, atol=1e-6)  # ... and the labels are the expert's corrections
+        assert np.array_equal(d.obs, a.obs) and d.meta.tags["action_noise"] == 0.5  # seeded, and recorded
+    with pytest.raises(IlkitError, match="--action-noise"):
+        collect("track", tmp_path / "bad", 1, action_noise=-1)
+
+
+def test_dart_noise_on_discrete_actions_replaces_some_of_them(tmp_path):
+    import numpy as np
+
+    collect("fork-discrete", tmp_path / "d", 3, seed=0, keep="all", num_envs=1, action_noise=0.3)
+    collect("fork-discrete", tmp_path / "c", 3, seed=0, keep="all", num_envs=1)
+    d, c = (list(Dataset(tmp_path / n).iter_episodes()) for n in ("d", "c"))
+    assert any(not np.array_equal(x.obs[:20], y.obs[:20]) for x, y in zip(d, c))

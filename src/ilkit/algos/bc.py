@@ -44,6 +44,8 @@ class TrainConfig:
     """Linear warm-up steps before the cosine decay."""
     grad_clip: float = 1.0
     """Max gradient norm (0 disables clipping)."""
+    obs_noise: float = 0.0
+    """Std of Gaussian noise added to the normalized observations of every batch (0: none)."""
     ema: float = 0.0
     """EMA decay of the weights (e.g. 0.999); 0 disables. The saved weights are the EMA ones."""
     seed: int = 0
@@ -60,6 +62,8 @@ class TrainConfig:
             raise IlkitError(f"ema must be in [0, 1), got {self.ema}")
         if self.lr <= 0:
             raise IlkitError(f"lr must be > 0, got {self.lr}")
+        if not self.obs_noise >= 0:
+            raise IlkitError(f"obs_noise must be >= 0, got {self.obs_noise}")
 
 
 @dataclass
@@ -113,7 +117,7 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
                unit="step", dynamic_ncols=True)
     for step in bar:
         batch = windows.batch(sampler(config.batch_size, gen))
-        loss, metrics = policy.compute_loss(batch)
+        loss, metrics = policy.compute_loss(batch, obs_noise=config.obs_noise)
         if not torch.isfinite(loss):
             raise IlkitError(f"training diverged at step {step}: loss is {loss.item()} (lower --lr?)")
         opt.zero_grad(set_to_none=True)

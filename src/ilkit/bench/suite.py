@@ -61,6 +61,8 @@ class SuiteConfig:
     hidden: int = 256
     depth: int = 3
     lr: float = 1e-3
+    obs_noise: float = 0.0
+    """Std of the Gaussian noise added to normalized observations in training (augmentation; 0 = off)."""
     execute: str | None = None
     """Executor for evaluation (default: the policy's own, open-loop)."""
     episodes: int = 50
@@ -111,8 +113,9 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     root = Path(cfg.out) / _slug(env)
     ds = _demos(env, cfg.demos, root, cfg.seed)
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
-    tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed, progress=False)
-    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}"
+    tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, obs_noise=cfg.obs_noise, seed=cfg.seed, progress=False)
+    noise = f"-n{cfg.obs_noise:g}" if cfg.obs_noise else ""
+    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}{noise}"
     policy, res = train_on_dataset(ds, head, tcfg, run_dir, episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs,
                                    hidden=cfg.hidden, depth=cfg.depth)
     start = time.perf_counter()
@@ -127,7 +130,7 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
         "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return,
         "return_ratio": report.mean_return / expert.mean_return if expert.mean_return else None,
         "train_seconds": res.seconds, "eval_episodes": report.episodes,
-        "train_steps": cfg.steps, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
+        "train_steps": cfg.steps, "obs_noise": cfg.obs_noise, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
         "execute": report.execute,
         "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "eval_seconds": time.perf_counter() - start,
     }
@@ -169,7 +172,7 @@ def run_suite(cfg: SuiteConfig, log: Any = None) -> tuple[list[dict[str, Any]], 
         if log is not None:
             log(table(rows[-1:], COLUMNS))
     verdicts = targets(rows)
-    lines = [f"bench suite: {cfg.demos} demos, {cfg.steps} steps, chunk {cfg.chunk}, n_obs {cfg.n_obs}, "
+    lines = [f"bench suite: {cfg.demos} demos, {cfg.steps} steps, obs noise {cfg.obs_noise:g}, chunk {cfg.chunk}, n_obs {cfg.n_obs}, "
              f"{cfg.episodes} evaluation episodes per task (seeds {1000 + cfg.seed}..)", table(rows, COLUMNS)]
     lines += [f"{v['result'].upper() if v['result'] in ('pass', 'fail') else v['result']}: {v['target']} -- measured {v['measured']}"
               for v in verdicts]

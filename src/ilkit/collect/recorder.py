@@ -13,7 +13,7 @@ from ilkit.data.dataset import Dataset
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
 from ilkit.envs.registry import make_env, make_expert
 from ilkit.errors import IlkitError
-from ilkit.execute.rollout import EpisodeResult, ExpertAgent, run_episodes
+from ilkit.execute.rollout import EpisodeResult, ExpertAgent, NoisyExpertAgent, run_episodes
 
 
 def dataset_info_for(env_name: str, env: gym.Env, env_kwargs: dict[str, Any] | None = None) -> DatasetInfo:
@@ -46,15 +46,19 @@ class CollectReport:
 
 def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, expert: str = "scripted",
             keep: str = "success", env_kwargs: dict[str, Any] | None = None, num_envs: int = 8,
-            max_attempts: int | None = None, parallel: bool = False) -> CollectReport:
+            max_attempts: int | None = None, parallel: bool = False, action_noise: float = 0.0) -> CollectReport:
     """Appends ``episodes`` expert episodes to dataset ``out`` (created if missing).
 
     ``keep="success"`` keeps only successful episodes when the env reports success (failures are
     retried with the next seed); ``keep="all"`` keeps failures too, with ``success: false``.
     ``parallel=True`` runs the ``num_envs`` envs in worker processes (same episodes).
+    ``action_noise`` > 0 collects DART-style: the expert's action plus noise is executed and the
+    expert's clean action is recorded (see ``NoisyExpertAgent``); the episode's tags say how much.
     """
     if keep not in ("success", "all"):
         raise IlkitError(f"--keep {keep!r}: use success or all")
+    if not 0 <= action_noise <= 10:
+        raise IlkitError(f"--action-noise must be in [0, 10], got {action_noise}")
     if episodes < 1:
         raise IlkitError(f"--episodes must be >= 1, got {episodes}")
     env_kwargs = dict(env_kwargs or {})
@@ -78,17 +82,21 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
             successes += int(res.success)
             if keep == "success" and has_success_signal(res) and not res.success:
                 return
-            ds.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="expert",
+            labels = res.extras["expert_action"] if action_noise > 0 else res.actions
+            tags = {"expert": getattr(experts[0], "name", expert), "return": res.total_return}
+            if action_noise > 0:
+                tags["action_noise"] = action_noise
+            ds.add_episode(res.obs, labels, res.rewards, res.terminated, res.truncated, source="expert",
                            interface=getattr(experts[0], "interface", "scripted"),
-                           success=res.success if has_success_signal(res) else None, seed=res.seed,
-                           tags={"expert": getattr(experts[0], "name", expert), "return": res.total_return})
+                           success=res.success if has_success_signal(res) else None, seed=res.seed, tags=tags)
             kept += 1
 
         experts: list[Any] = []
 
-        def make_agent(envs: list[gym.Env]) -> ExpertAgent:
+        def make_agent(envs: list[gym.Env]) -> Any:
             experts.extend(make_expert(env_name, e, expert) for e in envs)
-            return ExpertAgent(experts, envs[0].action_space)
+            agent = ExpertAgent(experts, envs[0].action_space)
+            return NoisyExpertAgent(agent, action_noise) if action_noise > 0 else agent
 
         run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=record,
                      parallel=parallel)

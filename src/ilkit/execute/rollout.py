@@ -2,7 +2,7 @@
 
 An agent is anything with ``reset(slot, seed)`` and ``act(obs, active) -> actions``. ``PolicyAgent``
 wraps a policy (through the controller, so chunks always go through an executor), ``ExpertAgent`` wraps
-one expert per env. Mixtures and gates (DAgger) are agents too; they may publish per-step extras
+one expert per env (``NoisyExpertAgent``: with DART noise injected). Mixtures and gates (DAgger) are agents too; they may publish per-step extras
 (``step_extras``: name -> (B, ...) array) that the runner stores with the episode.
 """
 
@@ -64,6 +64,41 @@ class ExpertAgent:
         rows = [from_env_action(self.experts[i].act(obs[i]), self.space) if active[i] else None for i in range(len(obs))]
         proto = next(r for r in rows if r is not None)
         return np.stack([r if r is not None else np.zeros_like(proto) for r in rows])
+
+
+class NoisyExpertAgent:
+    """Executes the expert's action plus seeded noise and records the clean action as the label (DART).
+
+    Laskey et al. (2017): demonstrations collected under injected noise visit the states a slightly
+    wrong learner will reach, labelled with the expert's correction from each of them. Box actions get
+    Gaussian noise of std ``noise`` times the half-range of each dimension (then clipped to the space);
+    discrete actions are replaced by a uniformly random one with probability ``noise``.
+    """
+
+    def __init__(self, expert: ExpertAgent, noise: float) -> None:
+        self.expert, self.noise = expert, float(noise)
+        self.experts = expert.experts
+        self.rngs: list[np.random.Generator] = [np.random.default_rng(0) for _ in expert.experts]
+        self.step_extras: dict[str, np.ndarray] = {}
+
+    def reset(self, slot: int, seed: int) -> None:
+        self.expert.reset(slot, seed)
+        self.rngs[slot] = np.random.default_rng([seed, 11])  # the noise is seeded per episode
+
+    def act(self, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
+        ea = self.expert.act(obs, active)
+        space, out = self.expert.space, ea.copy()
+        for i in np.flatnonzero(active):
+            rng = self.rngs[i]
+            if isinstance(space, gym.spaces.Discrete):
+                if rng.uniform() < self.noise:
+                    out[i] = rng.integers(space.n)
+            else:
+                low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+                half = np.where(np.isfinite(high - low), (high - low) / 2, 1.0)
+                out[i] = np.clip(ea[i] + self.noise * half * rng.standard_normal(ea[i].shape), low, high)
+        self.step_extras = {"expert_action": ea}
+        return out
 
 
 @dataclass

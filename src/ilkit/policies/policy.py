@@ -35,9 +35,15 @@ class Policy(nn.Module):
         self._controller: Any = None
 
     # ---- training -----------------------------------------------------------------------------------
-    def compute_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-        """batch: obs (B, n_obs, *obs_shape), action (B, k, Da), action_is_pad (B, k); all raw."""
-        features = self.encode(batch[OBS])
+    def compute_loss(self, batch: dict[str, torch.Tensor], obs_noise: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
+        """batch: obs (B, n_obs, *obs_shape), action (B, k, Da), action_is_pad (B, k); all raw.
+
+        ``obs_noise`` > 0 adds Gaussian noise of that std to the *normalized* observations (a training
+        augmentation, so one number means the same for every dimension whatever its units)."""
+        z = self.normalizer.normalize(OBS, batch[OBS].float())
+        if obs_noise > 0:
+            z = z + obs_noise * torch.randn_like(z)
+        features = self.backbone(z)
         actions = batch[ACTION]
         if not self.config.discrete:
             actions = self.normalizer.normalize(ACTION, actions.float())
