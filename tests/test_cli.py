@@ -50,6 +50,9 @@ def test_collect_info_train_eval(tmp_path):
         (["eval", "/nonexistent/run", "--episodes", "1"], "missing config.json"),
         (["eval", "--expert", "scripted", "--episodes", "1"], "--expert needs --env"),
         (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--execute", "bogus"], "--execute applies to policies"),
+        (["collect", "fork", "--out", "/tmp/x", "--episodes", "1", "--action-noise", "-1"], "--action-noise must be in [0, 10]"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-noise", "-1"], "obs_noise must be >= 0"),
+        (["bench", "compounding", "--noise", "-0.5"], "--noise must be >= 0"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, message):
