@@ -383,13 +383,21 @@ def bench_multimodal(
     steps: int = typer.Option(3000, "--steps", help="Training steps per head (the same for all)."),
     chunk: int = typer.Option(8, "--chunk", help="Chunk length k for every head."),
     episodes: int = typer.Option(100, "--episodes", help="Evaluation episodes per head."),
+    head_kwargs: Optional[list[str]] = typer.Option(None, "--head-kwargs", help="HEAD:key=value, options of one head (repeatable)."),
     seed: int = typer.Option(0, "--seed"),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Every head on fork / fork-discrete: success, collisions, left/right split, speed, size, targets."""
     from ilkit.bench.multimodal import MultimodalConfig, format_report, run_multimodal
+    from ilkit.envs.registry import parse_env_kwargs
 
-    cfg = MultimodalConfig(demos=demos, steps=steps, chunk=chunk, episodes=episodes, seed=seed,
+    per_head: dict[str, dict] = {h: dict(kw) for h, kw in MultimodalConfig().head_kwargs.items()}  # the bench's defaults
+    for item in head_kwargs or []:
+        head, sep, kv = item.partition(":")
+        if not sep or not head:
+            raise IlkitError(f"--head-kwargs {item!r}: expected HEAD:key=value, e.g. ar:bins=64")
+        per_head.setdefault(head, {}).update(parse_env_kwargs([kv]))
+    cfg = MultimodalConfig(demos=demos, steps=steps, chunk=chunk, episodes=episodes, seed=seed, head_kwargs=per_head,
                            **({"heads": parse_list(heads, str, "--heads")} if heads else {}))
     result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
     _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))

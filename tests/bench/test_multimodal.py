@@ -14,7 +14,7 @@ from ilkit.envs.experts import ForkExpert
 from ilkit.errors import IlkitError
 
 KEYS = {"policy", "env", "success_rate", "collision_rate", "left_fraction", "right_fraction", "ms_per_decision",
-        "train_seconds", "params"}
+        "train_seconds", "params", "head_kwargs"}
 
 
 def test_decision_point_is_where_the_expert_swerves(fork_dataset):
@@ -26,9 +26,12 @@ def test_decision_point_is_where_the_expert_swerves(fork_dataset):
 
 
 def test_run_writes_rows_figures_and_results(tmp_path):
-    cfg = MultimodalConfig(demos=3, steps=3, batch_size=16, hidden=16, depth=1, episodes=2, heads=("mse", "mdn", "categorical"))
+    cfg = MultimodalConfig(demos=3, steps=3, batch_size=16, hidden=16, depth=1, episodes=2, heads=("mse", "mdn", "categorical"),
+                           head_kwargs={"mdn": {"components": 3}})
     result = run_multimodal(tmp_path, cfg, log=lambda m: None)
     rows = {r["policy"]: r for r in result["rows"]}
+    assert rows["mdn"]["head_kwargs"] == {"components": 3} and rows["mse"]["head_kwargs"] == {}
+    assert json.loads((tmp_path / "run-mdn" / "config.json").read_text())["policy"]["head_kwargs"] == {"components": 3}
     assert set(rows) == {"expert", "mse", "mdn", "categorical"}
     assert all(set(r) == KEYS for r in result["rows"])
     assert rows["categorical"]["env"] == "fork-discrete" and rows["mdn"]["env"] == "fork"
@@ -50,13 +53,17 @@ def test_targets_pass_and_fail():
 def test_unknown_head_is_an_error():
     with pytest.raises(IlkitError, match="unknown head"):
         MultimodalConfig(heads=("nope",))
+    with pytest.raises(IlkitError, match="unknown head"):
+        MultimodalConfig(heads=("mse",), head_kwargs={"arr": {"bins": 64}})
+    assert MultimodalConfig().head_kwargs == {"ar": {"bins": 32}}  # the bench's documented choice for ar
 
 
 def test_cli_json_last_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "ilkit.cli", "bench", "multimodal", "--out", str(tmp_path), "--heads", "flow",
-                           "--demos", "2", "--steps", "2", "--episodes", "2", "--chunk", "2", "--json"],
+                           "--demos", "2", "--steps", "2", "--episodes", "2", "--chunk", "2", "--head-kwargs", "flow:integrator=midpoint", "--json"],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["bench"] == "multimodal" and [r["policy"] for r in out["rows"]] == ["expert", "flow"]
     assert any("flow" in t["target"] for t in out["targets"])
+    assert out["rows"][1]["head_kwargs"] == {"integrator": "midpoint"}

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import statistics
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -62,11 +62,18 @@ class MultimodalConfig:
     """Training seed."""
     heads: tuple[str, ...] = CONTINUOUS + DISCRETE
     """Heads to run; continuous ones on ``fork``, discrete ones on ``fork-discrete``."""
+    head_kwargs: dict[str, dict[str, Any]] = field(default_factory=lambda: {"ar": {"bins": 32}})
+    """Per-head options; a head not named here runs with its defaults. ``ar`` uses 32 bins here, not its
+    default 256: on this budget 256 bins reached 0.82-0.89 success, 64 bins 0.94, 32 bins 0.96
+    (docs/BENCHMARKS.md); the Fork's one steering dimension needs no finer grid."""
 
     def __post_init__(self) -> None:
         unknown = [h for h in self.heads if h not in HEADS]
         if unknown:
             raise IlkitError(f"bench multimodal: unknown head(s) {', '.join(unknown)}: use {', '.join(HEADS)}")
+        stray = [h for h in self.head_kwargs if h not in HEADS]
+        if stray:
+            raise IlkitError(f"bench multimodal: --head-kwargs for unknown head(s) {', '.join(stray)}: use {', '.join(HEADS)}")
         if self.episodes < 1 or self.demos < 1:
             raise IlkitError(f"bench multimodal: --episodes and --demos must be >= 1, got {self.episodes}, {self.demos}")
 
@@ -124,15 +131,16 @@ def run_multimodal(out: str | Path, cfg: MultimodalConfig, log=print) -> dict[st
     expert, expert_eps = evaluate_expert("fork", cfg.episodes, seed=eval_seed)
     rows.append({"policy": "expert", "env": "fork", "success_rate": expert.success_rate, "collision_rate": expert.collision_rate,
                  "left_fraction": expert.left_fraction, "right_fraction": expert.right_fraction, "ms_per_decision": None,
-                 "train_seconds": None, "params": None})
+                 "train_seconds": None, "params": None, "head_kwargs": None})
     panels["expert"] = expert_eps[:50]
     for name in cfg.heads:
         env = "fork-discrete" if HEADS[name].discrete else "fork"
         ds = dataset(out, env, cfg.demos)
         state = decision_point(ds)[0] if env != "fork" else fork_state
         log(f"[multimodal] {name} on {env}: training {cfg.steps} steps ...")
+        kwargs = cfg.head_kwargs.get(name, {})
         policy, res = train_on_dataset(ds, name, tcfg, out / f"run-{name}", chunk=cfg.chunk, hidden=cfg.hidden,
-                                       depth=cfg.depth, execute=cfg.execute)
+                                       depth=cfg.depth, execute=cfg.execute, head_kwargs=kwargs)
         report, eps = evaluate_policy(policy, env, cfg.episodes, seed=eval_seed, execute=cfg.execute)
         obs = torch.from_numpy(np.repeat(state[None, None], policy.config.n_obs, axis=1))
         first = policy.sample(obs, 1000, generator=torch.Generator().manual_seed(0))[0, :, 0, 0].numpy()  # (1000,)
@@ -140,7 +148,8 @@ def run_multimodal(out: str | Path, cfg: MultimodalConfig, log=print) -> dict[st
         panels[name] = eps[:50]
         row = {"policy": name, "env": env, "success_rate": report.success_rate, "collision_rate": report.collision_rate,
                "left_fraction": report.left_fraction, "right_fraction": report.right_fraction,
-               "ms_per_decision": ms_per_decision(policy, state), "train_seconds": res.seconds, "params": policy.num_params()}
+               "ms_per_decision": ms_per_decision(policy, state), "train_seconds": res.seconds, "params": policy.num_params(),
+               "head_kwargs": kwargs}
         rows.append(row)
         # written after every head, so a long run that is stopped still leaves what it measured
         (out / "results.json").write_text(json.dumps({"bench": "multimodal", "partial": True, "config": asdict(cfg),
@@ -178,6 +187,7 @@ def format_report(result: dict[str, Any]) -> str:
     lines = [f"multimodal: {c['demos']} demos, {c['steps']} steps x batch {c['batch_size']}, backbone {c['hidden']}x{c['depth']}, "
              f"chunk {c['chunk']} ({c['execute']}), {c['episodes']} eval episodes per head",
              table(result["rows"], COLUMNS), ""]
+    lines += [f"options: {h} {' '.join(f'{k}={v}' for k, v in kw.items())}" for h, kw in c["head_kwargs"].items() if h in c["heads"]]
     lines += [f"{'PASS' if t['passed'] else 'FAIL'}  {t['target']}  ({t['measured']})" for t in result["targets"]]
     lines += ["", "mse averages the demos' full-left and full-right steering at the fork into 'straight ahead', so it "
               "reaches the obstacle still undecided; it survives only where a small start asymmetry tips it to one side.",

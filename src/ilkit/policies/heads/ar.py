@@ -4,8 +4,9 @@ Each action dimension of each chunk step is binned into B bins and the L = k * D
 one after another, step-major (a[0,0], a[0,1], ..., a[1,0], ...), each conditioned on the observation
 features and on every bin before it::
 
-    input   [ s ]  [ b0 ]  [ b1 ] ... [ b(L-2) ]     s = projected observation features
-    output   b0     b1      b2   ...   b(L-1)        cross-entropy against the data's bins
+    input   [ go ]  [ b0 ]  [ b1 ] ... [ b(L-2) ]     go = a learned start token
+          +  s       s       s    ...    s           s = projected observation features, at every token
+    output   b0      b1      b2   ...   b(L-1)       cross-entropy against the data's bins
 
 A categorical per token can hold any number of modes, and conditioning on the earlier bins keeps a
 sampled chunk on one mode. Bins are uniform over the normalized range [-1, 1], or quantiles of the
@@ -41,6 +42,7 @@ class ARHead(Head):
         self.register_buffer("edges", edges[1:-1].repeat(action_dim, 1).contiguous())
         self.register_buffer("centres", ((edges[1:] + edges[:-1]) / 2).repeat(action_dim, 1).contiguous())
         self.cond = nn.Linear(feature_dim, d_model)
+        self.start = nn.Parameter(0.02 * torch.randn(1, 1, d_model))
         self.tok = nn.Embedding(bins, d_model)
         self.pos = nn.Parameter(0.02 * torch.randn(self.length, d_model))
         layer = nn.TransformerEncoderLayer(d_model, n_heads, 4 * d_model, dropout=0.0, activation="gelu",
@@ -78,7 +80,9 @@ class ARHead(Head):
     def forward(self, features: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
         """features (B, F), prev bins (B, j) with j < L -> logits (B, j + 1, bins) for tokens 0..j."""
         j = prev.shape[1]
-        x = torch.cat([self.cond(features).unsqueeze(1), self.tok(prev)], 1) + self.pos[: j + 1]  # (B, j+1, d)
+        start = self.start.expand(prev.shape[0], 1, -1)
+        # The observation is added to every token, not only read through attention from a prefix token.
+        x = torch.cat([start, self.tok(prev)], 1) + self.pos[: j + 1] + self.cond(features).unsqueeze(1)  # (B, j+1, d)
         x = self.blocks(x, mask=self.causal[: j + 1, : j + 1], is_causal=True)
         return self.out(self.norm(x))
 
