@@ -64,6 +64,9 @@ def test_dart_noise_moves_the_states_but_records_the_experts_clean_labels(tmp_pa
         labels = np.stack([expert.act(o) for o in d.obs])
         np.testing.assert_allclose(d.action, labels, atol=1e-6)  # ... and the labels are the expert's corrections
         assert np.array_equal(d.obs, a.obs) and d.meta.tags["action_noise"] == 0.5  # seeded, and recorded
+    collect("track", tmp_path / "vec", 2, seed=0, env_kwargs={"horizon": 50}, num_envs=2, parallel=True, action_noise=0.5)
+    for d, v in zip(dart, Dataset(tmp_path / "vec").iter_episodes()):  # worker processes: the same episodes
+        assert np.array_equal(d.obs, v.obs) and np.array_equal(d.action, v.action)
     with pytest.raises(IlkitError, match="--action-noise"):
         collect("track", tmp_path / "bad", 1, action_noise=-1)
 

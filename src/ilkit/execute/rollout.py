@@ -2,7 +2,8 @@
 
 An agent is anything with ``reset(slot, seed)`` and ``act(obs, active) -> actions``. ``PolicyAgent``
 wraps a policy (through the controller, so chunks always go through an executor), ``ExpertAgent`` wraps
-one expert per env (``NoisyExpertAgent``: with DART noise injected). Mixtures and gates (DAgger) are agents too; they may publish per-step extras
+one expert per env (``NoisyExpertAgent``: with DART noise injected). Mixtures and gates (DAgger) are
+agents too; they may publish per-step extras
 (``step_extras``: name -> (B, ...) array) that the runner stores with the episode.
 """
 
