@@ -391,7 +391,7 @@ def bench_multimodal(
     from ilkit.bench.multimodal import MultimodalConfig, format_report, run_multimodal
     from ilkit.envs.registry import parse_env_kwargs
 
-    per_head: dict[str, dict] = {h: dict(kw) for h, kw in MultimodalConfig().head_kwargs.items()}  # the bench's defaults
+    per_head: dict[str, dict] = {}
     for item in head_kwargs or []:
         head, sep, kv = item.partition(":")
         if not sep or not head:

@@ -55,7 +55,7 @@ def test_unknown_head_is_an_error():
         MultimodalConfig(heads=("nope",))
     with pytest.raises(IlkitError, match="unknown head"):
         MultimodalConfig(heads=("mse",), head_kwargs={"arr": {"bins": 64}})
-    assert MultimodalConfig().head_kwargs == {"ar": {"bins": 32}}  # the bench's documented choice for ar
+    assert MultimodalConfig().head_kwargs == {}  # every head runs with its own defaults unless asked
 
 
 def test_cli_json_last_line(tmp_path):

@@ -38,8 +38,21 @@ def test_ar_quantile_bins_survive_save_load(tmp_path):
     assert torch.equal(load_policy(tmp_path / "r").head.centres, policy.head.centres)
 
 
+def test_ar_made_logits_of_token_j_depend_only_on_earlier_tokens():
+    head = ARHead(feature_dim=16, action_dim=2, chunk=3, bins=8, arch="made", made_hidden=64)
+    f, t = torch.randn(2, 16), torch.randint(0, 8, (2, 6))
+    base = head(f, t[:, :5])  # (2, 6, 8): every token's logits from one pass
+    for i in range(5):
+        changed = t.clone()
+        changed[:, i] = (changed[:, i] + 3) % 8
+        moved = (head(f, changed[:, :5]) - base).abs().amax(dim=(0, 2)) > 0
+        assert moved.tolist() == [j > i for j in range(6)]  # token i reaches tokens i+1.. and nothing before
+    assert torch.equal(head(f, t[:, :2]), base[:, :3])  # a shorter prefix gives the same first logits
+
+
 @pytest.mark.parametrize("name,kwargs", [("diffusion", {"prediction": "epsilon"}), ("flow", {"integrator": "midpoint",
-                                                                                         "time_sampling": "logit-normal"})])
+                                                                                         "time_sampling": "logit-normal"}),
+                                         ("ar", {"arch": "transformer"})])
 def test_variants_stay_bimodal(name, kwargs):
     TOY_KWARGS_BACKUP = dict(TOY_KWARGS[name])
     TOY_KWARGS[name].update(kwargs)
@@ -68,3 +81,22 @@ def test_diffusion_inference_steps_are_bounded_by_training_steps():
     policy = make_policy("diffusion")
     with pytest.raises(IlkitError, match="at most the 100 training steps"):
         policy.set_inference(steps=101)
+
+
+def test_ar_made_survives_save_load(tmp_path):
+    from ilkit.policies import load_policy, save_policy
+    from ilkit.policies.config import PolicyConfig
+    from ilkit.policies.policy import build_policy
+    from ilkit.data.normalizer import Normalizer
+    from ilkit.data.schema import ACTION, OBS
+
+    cfg = PolicyConfig(head="ar", obs_shape=(2,), action_dim=2, chunk=2, hidden=16, depth=1,
+                       head_kwargs={"arch": "made", "bins": 16, "made_hidden": 32})
+    norm = Normalizer({OBS: ("identity", np.zeros(2), np.ones(2)), ACTION: ("identity", np.zeros(2), np.ones(2))})
+    policy = build_policy(cfg, norm)
+    save_policy(policy, tmp_path / "r")
+    again = load_policy(tmp_path / "r")
+    obs = torch.randn(3, 1, 2)
+    a = policy.sample(obs, 5, generator=torch.Generator().manual_seed(0))
+    b = again.sample(obs, 5, generator=torch.Generator().manual_seed(0))
+    assert again.head.arch == "made" and torch.equal(a, b)

@@ -18,7 +18,7 @@ UNIMODAL = {"mse", "gaussian"}  # heads that cannot represent two modes: the tes
 CHOICES = 3  # discrete toy: choices 0 and 2 are the modes, 1 is "the average"
 # Small, fast settings per head for the toy problems (the defaults are sized for real tasks).
 TOY_KWARGS = {
-    "ar": {"bins": 32, "d_model": 32, "layers": 1, "n_heads": 2},
+    "ar": {"bins": 32, "made_hidden": 64, "d_model": 32, "layers": 1, "n_heads": 2},
     "diffusion": {"hidden": 64, "depth": 2},
     "flow": {"hidden": 64, "depth": 2},
 }

@@ -62,10 +62,8 @@ class MultimodalConfig:
     """Training seed."""
     heads: tuple[str, ...] = CONTINUOUS + DISCRETE
     """Heads to run; continuous ones on ``fork``, discrete ones on ``fork-discrete``."""
-    head_kwargs: dict[str, dict[str, Any]] = field(default_factory=lambda: {"ar": {"bins": 32}})
-    """Per-head options; a head not named here runs with its defaults. ``ar`` uses 32 bins here, not its
-    default 256: on this budget 256 bins reached 0.82-0.89 success, 64 bins 0.94, 32 bins 0.96
-    (docs/BENCHMARKS.md); the Fork's one steering dimension needs no finer grid."""
+    head_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per-head options (e.g. ``{"ar": {"arch": "transformer"}}``); a head not named here runs with its defaults."""
 
     def __post_init__(self) -> None:
         unknown = [h for h in self.heads if h not in HEADS]

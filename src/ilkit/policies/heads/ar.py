@@ -8,6 +8,12 @@ features and on every bin before it::
           +  s       s       s    ...    s           s = projected observation features, at every token
     output   b0      b1      b2   ...   b(L-1)       cross-entropy against the data's bins
 
+The conditionals come from a masked MLP (``arch="made"``, the default; MADE, Germain et al. 2015):
+one pass gives all L of them, masks keeping token j's logits a function of the features and of tokens
+0..j-1 only; sampling takes L passes. ``arch="transformer"`` is a small causal transformer instead
+(the diagram above). On the Fork bench at the same budget MADE reached 0.98 success with 256 bins
+and the transformer 0.82-0.89, and MADE trains faster on a CPU (docs/BENCHMARKS.md).
+
 A categorical per token can hold any number of modes, and conditioning on the earlier bins keeps a
 sampled chunk on one mode. Bins are uniform over the normalized range [-1, 1], or quantiles of the
 training actions (``binning="quantile"``, fitted in ``fit_data`` and saved as buffers). Sampling draws
@@ -23,24 +29,30 @@ from ilkit.policies.heads.base import Head, check_option, fill_padding, masked_m
 
 
 class ARHead(Head):
-    """Options: ``bins`` (256), ``binning`` (uniform|quantile), ``temperature`` (1.0), ``d_model`` (128),
-    ``layers`` (2), ``n_heads`` (4)."""
+    """Options: ``bins`` (256), ``binning`` (uniform|quantile), ``temperature`` (1.0), ``arch``
+    (made|transformer), ``made_hidden`` (512); for the transformer ``d_model`` (128), ``layers`` (2),
+    ``n_heads`` (4)."""
 
     name = "ar"
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, bins: int = 256,
-                 binning: str = "uniform", temperature: float = 1.0, d_model: int = 128, layers: int = 2, n_heads: int = 4) -> None:
+                 binning: str = "uniform", temperature: float = 1.0, arch: str = "made", d_model: int = 128,
+                 layers: int = 2, n_heads: int = 4, made_hidden: int = 512) -> None:
         super().__init__(feature_dim, action_dim, chunk, choices)
         check_option(self.name, "bins", bins, isinstance(bins, int) and bins >= 2, "use an integer >= 2")
         check_option(self.name, "binning", binning, binning in ("uniform", "quantile"), "use uniform or quantile")
         check_option(self.name, "temperature", temperature, float(temperature) > 0, "use a number > 0")
+        check_option(self.name, "arch", arch, arch in ("made", "transformer"), "use made or transformer")
         check_option(self.name, "d_model", d_model, d_model % n_heads == 0, f"must be divisible by n_heads={n_heads}")
-        self.bins, self.binning, self.temperature = bins, binning, float(temperature)
+        self.bins, self.binning, self.temperature, self.arch = bins, binning, float(temperature), arch
         self.length = chunk * action_dim
         # Interior edges (Da, B-1) and centres (Da, B); buffers, so quantile bins travel with the weights.
         edges = torch.linspace(-1, 1, bins + 1)
         self.register_buffer("edges", edges[1:-1].repeat(action_dim, 1).contiguous())
         self.register_buffer("centres", ((edges[1:] + edges[:-1]) / 2).repeat(action_dim, 1).contiguous())
+        if arch == "made":
+            self.made = MADE(feature_dim, self.length, bins, made_hidden)
+            return
         self.cond = nn.Linear(feature_dim, d_model)
         self.start = nn.Parameter(0.02 * torch.randn(1, 1, d_model))
         self.tok = nn.Embedding(bins, d_model)
@@ -80,6 +92,9 @@ class ARHead(Head):
     def forward(self, features: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
         """features (B, F), prev bins (B, j) with j < L -> logits (B, j + 1, bins) for tokens 0..j."""
         j = prev.shape[1]
+        if self.arch == "made":
+            full = torch.cat([prev, prev.new_zeros(prev.shape[0], self.length - j)], 1)  # later tokens are masked out
+            return self.made(features, full)[:, : j + 1]
         start = self.start.expand(prev.shape[0], 1, -1)
         # The observation is added to every token, not only read through attention from a prefix token.
         x = torch.cat([start, self.tok(prev)], 1) + self.pos[: j + 1] + self.cond(features).unsqueeze(1)  # (B, j+1, d)
@@ -113,3 +128,41 @@ class ARHead(Head):
 
     def predict(self, features, generator=None):
         return self.decode(self._draw(features, generator, greedy=self.deterministic))
+
+
+class MaskedLinear(nn.Linear):
+    """A linear layer whose weight is multiplied by a fixed 0/1 mask (out_features, in_features)."""
+
+    def __init__(self, mask: torch.Tensor) -> None:
+        super().__init__(mask.shape[1], mask.shape[0])
+        self.register_buffer("mask", mask.float(), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return nn.functional.linear(x, self.weight * self.mask, self.bias)
+
+
+class MADE(nn.Module):
+    """Two masked hidden layers over [features, embeddings of tokens 0..L-1] -> logits (B, L, bins).
+
+    Degrees: the features 0, token i's embedding i + 1, hidden units 0..L-1 in turn; a unit sees an
+    input of degree <= its own, and token j's logits see hidden units of degree <= j, so they depend
+    on the features and on tokens < j only.
+    """
+
+    def __init__(self, feature_dim: int, length: int, bins: int, hidden: int, embed: int = 32) -> None:
+        super().__init__()
+        self.length, self.bins = length, bins
+        self.tok = nn.Embedding(bins, embed)
+        d_in = torch.cat([torch.zeros(feature_dim), torch.arange(1, length + 1).repeat_interleave(embed)])
+        d_hid = torch.arange(hidden) % length
+        d_out = torch.arange(length).repeat_interleave(bins)
+        self.l1 = MaskedLinear(d_hid[:, None] >= d_in[None, :])
+        self.l2 = MaskedLinear(d_hid[:, None] >= d_hid[None, :])
+        self.out = MaskedLinear(d_out[:, None] >= d_hid[None, :])
+        self.act = nn.GELU()
+
+    def forward(self, features: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([features, self.tok(tokens).flatten(1)], 1)
+        h = self.act(self.l1(x))
+        h = h + self.act(self.l2(h))
+        return self.out(h).view(-1, self.length, self.bins)
