@@ -21,8 +21,9 @@ e != 0: how it reacts to a lateral error is whatever its initialisation left the
 to steer back. Its errors add up, e grows with t, and the total cost grows faster than T. A learner
 trained on its own states (DAgger) is shown the correction -K e and keeps e bounded, so its cost grows
 like T. With ``noise > 0`` the picture is the textbook one: a learner that does not steer back lets e
-do a random walk (cost ~ T^2 sigma^2), one that does keeps e stationary (cost ~ T sigma^2). (Noisy demonstrations or random start offsets would show BC some corrections; that is the
-DART remedy, deliberately not part of this env.)
+do a random walk (cost ~ T^2 sigma^2), one that does keeps e stationary (cost ~ T sigma^2). (Noisy
+demonstrations or random start offsets would show BC some corrections; that is the DART remedy,
+``ilkit collect --action-noise``, deliberately not used by the compounding bench.)
 """
 
 from __future__ import annotations
