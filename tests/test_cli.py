@@ -53,6 +53,8 @@ def test_collect_info_train_eval(tmp_path):
         (["collect", "fork", "--out", "/tmp/x", "--episodes", "1", "--action-noise", "-1"], "--action-noise must be in [0, 10]"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-noise", "-1"], "obs_noise must be >= 0"),
         (["bench", "compounding", "--noise", "-0.5"], "--noise must be >= 0"),
+        (["train", "/nonexistent/x", "--policy", "ar", "--out", "/tmp/r", "--head-kwargs", "bins"], "--head-kwargs 'bins': expected key=value"),
+        (["bench", "multimodal", "--heads", "ar", "--head-kwargs", "ar:bins"], "expected HEAD:key=value"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, message):

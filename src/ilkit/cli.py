@@ -109,9 +109,10 @@ def train(
     if policy not in HEADS:
         raise IlkitError(f"unknown policy {policy!r}: use one of {', '.join(HEADS)}")
     make_executor(execute, chunk)  # validate before training
+    options = parse_env_kwargs(head_kwargs, "--head-kwargs")
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
     _, res = train_on_dataset(Dataset(dataset), policy, cfg, out, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth,
-                              execute=execute, head_kwargs=parse_env_kwargs(head_kwargs))
+                              execute=execute, head_kwargs=options)
     obj = {"run": str(out), "policy": policy, "steps": steps, "final_loss": res.losses[-1],
            "train_seconds": res.seconds, "samples_per_s": res.samples_per_second}
     _out(obj, json_out, f"trained {policy} for {steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
@@ -394,9 +395,9 @@ def bench_multimodal(
     per_head: dict[str, dict] = {}
     for item in head_kwargs or []:
         head, sep, kv = item.partition(":")
-        if not sep or not head:
+        if not sep or not head or "=" not in kv:
             raise IlkitError(f"--head-kwargs {item!r}: expected HEAD:key=value, e.g. ar:bins=64")
-        per_head.setdefault(head, {}).update(parse_env_kwargs([kv]))
+        per_head.setdefault(head, {}).update(parse_env_kwargs([kv], "--head-kwargs"))
     cfg = MultimodalConfig(demos=demos, steps=steps, chunk=chunk, episodes=episodes, seed=seed, head_kwargs=per_head,
                            **({"heads": parse_list(heads, str, "--heads")} if heads else {}))
     result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))

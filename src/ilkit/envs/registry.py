@@ -108,14 +108,15 @@ def make_expert(name: str, env: gym.Env, kind: str = "scripted") -> Any:
     return spec.expert(env)
 
 
-def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
-    """Parses ``key=value`` pairs; values are read as JSON when possible (numbers, booleans), else strings."""
+def parse_env_kwargs(items: list[str] | None, option: str = "--env-kwargs") -> dict[str, Any]:
+    """Parses ``key=value`` pairs; values are read as JSON when possible (numbers, booleans), else strings.
+    ``option`` names the CLI option in the error (``--env-kwargs``, ``--head-kwargs``)."""
     import json
 
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
-            raise IlkitError(f"--env-kwargs {item!r}: expected key=value")
+            raise IlkitError(f"{option} {item!r}: expected key=value")
         key, value = item.split("=", 1)
         try:
             out[key] = json.loads(value)
