@@ -55,6 +55,7 @@ def test_collect_info_train_eval(tmp_path):
         (["bench", "compounding", "--noise", "-0.5"], "--noise must be >= 0"),
         (["train", "/nonexistent/x", "--policy", "ar", "--out", "/tmp/r", "--head-kwargs", "bins"], "--head-kwargs 'bins': expected key=value"),
         (["bench", "multimodal", "--heads", "ar", "--head-kwargs", "ar:bins"], "expected HEAD:key=value"),
+        (["bench", "dagger", "--envs", "fork", "--per-round", "0"], "bench dagger: --per-round 0"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, message):
@@ -110,3 +111,5 @@ def test_eval_inference_options(tmp_path):
     assert last_json(ilkit("eval", str(tmp_path / "mdn"), "--episodes", "2", "--deterministic", "--json"))["episodes"] == 2
     bad = ilkit("eval", str(tmp_path / "mdn"), "--episodes", "2", "--inference-steps", "4", ok=False)
     assert bad.returncode == 2 and "no sampling steps" in bad.stderr
+    bad = ilkit("eval", str(tmp_path / "mdn"), "--episodes", "2", "--temperature", "0.5", ok=False)
+    assert bad.returncode == 2 and "no softmax temperature" in bad.stderr

@@ -132,6 +132,7 @@ def eval_cmd(
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
     deterministic: bool = typer.Option(False, "--deterministic", help="Use the head's mean/mode instead of sampling (gaussian, mdn, categorical, ar)."),
     inference_steps: Optional[int] = typer.Option(None, "--inference-steps", help="Sampling steps for diffusion/flow (no retraining)."),
+    temperature: Optional[float] = typer.Option(None, "--temperature", help="Softmax temperature of categorical/ar draws (no retraining)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -154,8 +155,8 @@ def eval_cmd(
             raise IlkitError("--expert needs --env ENV")
         if execute is not None:
             raise IlkitError("--execute applies to policies; an expert acts one step at a time")
-        if deterministic or inference_steps is not None:
-            raise IlkitError("--deterministic and --inference-steps apply to policies, not to --expert")
+        if deterministic or inference_steps is not None or temperature is not None:
+            raise IlkitError("--deterministic, --inference-steps and --temperature apply to policies, not to --expert")
         report, results = evaluate_expert(env, episodes, seed=seed, expert=expert, num_envs=num_envs,
                                           render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     else:
@@ -165,7 +166,7 @@ def eval_cmd(
         from ilkit.policies.checkpoint import read_config
 
         pol = load_policy(run)
-        pol.set_inference(deterministic=deterministic or None, steps=inference_steps)
+        pol.set_inference(deterministic=deterministic or None, steps=inference_steps, temperature=temperature)
         env = env or read_config(run).get("dataset", {}).get("env_id")
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
@@ -329,6 +330,13 @@ def bench_dagger(
     policy: str = typer.Option("mse", "--policy", help="Head name for every method."),
     bc_demos: str = typer.Option("5,10,20,40,80", "--bc-demos", help="Comma-separated demo counts of the BC curve."),
     init_demos: int = typer.Option(5, "--init-demos", help="Demonstrations DAgger and HG-DAgger start from."),
+    rounds: int = typer.Option(4, "--rounds", help="DAgger / HG-DAgger rounds after round 0."),
+    per_round: int = typer.Option(5, "--per-round", help="Learner rollouts per round."),
+    steps: int = typer.Option(1500, "--steps", help="Training steps of every fit."),
+    hidden: int = typer.Option(128, "--hidden"),
+    depth: int = typer.Option(2, "--depth"),
+    eval_episodes: int = typer.Option(40, "--eval-episodes", help="Evaluation episodes per row (seeds 1000..)."),
+    tau: float = typer.Option(0.3, "--tau", help="HG-DAgger auto gate: take over when |a_learner - a_expert| > tau."),
     seed: int = typer.Option(0, "--seed"),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -337,7 +345,9 @@ def bench_dagger(
     from ilkit.eval.report import table
 
     demos = parse_list(bc_demos, int, "--bc-demos")
-    cfg = BenchConfig.quick(seed) if quick else BenchConfig(seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos)
+    cfg = BenchConfig.quick(seed) if quick else BenchConfig(
+        seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
+        hidden=hidden, depth=depth, eval_episodes=eval_episodes, tau=tau)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]

@@ -143,6 +143,17 @@ def test_inference_options(name):
     else:
         with pytest.raises(IlkitError, match="no sampling steps"):
             policy.set_inference(steps=3)
+    if head.has_temperature:
+        policy.set_inference(deterministic=True)
+        mode = policy.predict_action_chunk(obs)
+        policy.set_inference(deterministic=False, temperature=1e-4)  # a near-zero temperature draws the mode
+        for seed in (0, 1):
+            assert torch.equal(policy.predict_action_chunk(obs, generator=torch.Generator().manual_seed(seed)), mode)
+        with pytest.raises(IlkitError, match="> 0"):
+            policy.set_inference(temperature=0.0)
+    else:
+        with pytest.raises(IlkitError, match="no softmax temperature"):
+            policy.set_inference(temperature=0.5)
 
 
 def test_bad_head_option_is_one_line_error():

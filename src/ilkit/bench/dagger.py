@@ -47,6 +47,16 @@ class BenchConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Options passed to every env (e.g. a short ``horizon`` for track in tests)."""
 
+    def __post_init__(self) -> None:
+        counts = {"--init-demos": self.init_demos, "--per-round": self.per_round, "--steps": self.steps,
+                  "--hidden": self.hidden, "--depth": self.depth, "--eval-episodes": self.eval_episodes}
+        bad = [f"{k} {v}" for k, v in counts.items() if v < 1]
+        bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
+        bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
+        if bad or not self.bc_demos:
+            raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
+                             "(--rounds >= 0, --tau > 0)")
+
     @classmethod
     def quick(cls, seed: int = 0) -> "BenchConfig":
         """A smoke-sized run (seconds), for tests; its numbers mean nothing."""

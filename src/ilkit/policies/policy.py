@@ -5,7 +5,7 @@
     sample(obs, n)             -> (B, n, k, Da)           n draws from the head's distribution
     select_action(obs)         -> (Da,)                   one env step, always through an executor
     reset()                                               clears the executor and history
-    set_inference(deterministic=, steps=)                 eval-time sampling options (not saved)
+    set_inference(deterministic=, steps=, temperature=)   eval-time sampling options (not saved)
 
 ``forward`` stays the modules' own. Data flows one way: dataset -> normalizer -> backbone -> head.
 """
@@ -70,10 +70,12 @@ class Policy(nn.Module):
         """Raw obs history (B, n_obs, *obs_shape) -> n raw chunks per row (B, n, k, Da)."""
         return self._decode(self.head.sample(self.encode(obs), n, generator))
 
-    def set_inference(self, *, deterministic: bool | None = None, steps: int | None = None) -> None:
+    def set_inference(self, *, deterministic: bool | None = None, steps: int | None = None,
+                      temperature: float | None = None) -> None:
         """Eval-time sampling options, not saved in the checkpoint (``ilkit eval --deterministic``,
-        ``--inference-steps N``): the mean/mode instead of a draw, and the diffusion/flow step count."""
-        self.head.set_inference(deterministic=deterministic, steps=steps)
+        ``--inference-steps N``, ``--temperature T``): the mean/mode instead of a draw, the diffusion/flow
+        step count, and the softmax temperature of categorical/ar draws."""
+        self.head.set_inference(deterministic=deterministic, steps=steps, temperature=temperature)
 
     def _decode(self, chunk: torch.Tensor) -> torch.Tensor:
         if self.config.discrete:

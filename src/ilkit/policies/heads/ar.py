@@ -34,6 +34,7 @@ class ARHead(Head):
     ``n_heads`` (4)."""
 
     name = "ar"
+    has_temperature = True
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, bins: int = 256,
                  binning: str = "uniform", temperature: float = 1.0, arch: str = "made", d_model: int = 128,

@@ -5,7 +5,8 @@ in that distribution; the backbone, normalizer, trainer and runner are shared.
 
 Eval-time options (``set_inference``) change how a trained head draws its chunk without retraining and
 are not saved in the checkpoint: ``deterministic`` (use the distribution's mean/mode instead of a draw,
-for heads that have one) and ``steps`` (integration/denoising steps, for diffusion and flow).
+for heads that have one), ``steps`` (integration/denoising steps, for diffusion and flow) and
+``temperature`` (softmax temperature of the draws, for categorical and ar).
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ class Head(nn.Module):
     """Whether ``set_inference(deterministic=True)`` makes sense (a mean or mode to return)."""
     has_steps: ClassVar[bool] = False
     """Whether ``set_inference(steps=N)`` makes sense (an iterative sampler)."""
+    has_temperature: ClassVar[bool] = False
+    """Whether ``set_inference(temperature=T)`` makes sense (draws from a softmax)."""
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None) -> None:
         super().__init__()
@@ -50,7 +53,8 @@ class Head(nn.Module):
     def fit_data(self, actions: torch.Tensor) -> None:
         """Called once before training with every normalized dataset action (N, Da). Default: nothing."""
 
-    def set_inference(self, *, deterministic: bool | None = None, steps: int | None = None) -> None:
+    def set_inference(self, *, deterministic: bool | None = None, steps: int | None = None,
+                      temperature: float | None = None) -> None:
         """Eval-time options; None leaves an option as it is. Bad combinations are a one-line IlkitError."""
         if deterministic is not None:
             if deterministic and not self.has_mode:
@@ -63,6 +67,12 @@ class Head(nn.Module):
             if steps < 1:
                 raise IlkitError(f"--inference-steps must be >= 1, got {steps}")
             self.inference_steps = int(steps)
+        if temperature is not None:
+            if not self.has_temperature:
+                raise IlkitError(f"policy {self.name!r} has no softmax temperature: --temperature applies to categorical and ar")
+            if not temperature > 0:
+                raise IlkitError(f"--temperature must be > 0, got {temperature}")
+            self.temperature = float(temperature)
 
 
 def masked_mean(per_step: torch.Tensor, is_pad: torch.Tensor) -> torch.Tensor:

@@ -12,6 +12,7 @@ class CategoricalHead(Head):
     """Options: ``temperature`` (default 1.0) for sampling. Actions arrive as long (B, k, Da)."""
 
     name = "categorical"
+    has_temperature = True
     discrete = True
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, temperature: float = 1.0) -> None:

@@ -44,10 +44,10 @@ class DiffusionHead(Head):
         self.register_buffer("alpha_bar", cosine_alpha_bar(train_steps), persistent=False)
         self.net = Denoiser(chunk * action_dim, feature_dim, hidden, depth)
 
-    def set_inference(self, *, deterministic=None, steps=None):
+    def set_inference(self, *, deterministic=None, steps=None, temperature=None):
         if steps is not None and steps > self.T:
             check_option(self.name, "inference_steps", steps, False, f"at most the {self.T} training steps")
-        super().set_inference(deterministic=deterministic, steps=steps)
+        super().set_inference(deterministic=deterministic, steps=steps, temperature=temperature)
 
     def loss(self, features, actions, is_pad):
         B = actions.shape[0]
