@@ -18,6 +18,12 @@ A categorical per token can hold any number of modes, and conditioning on the ea
 sampled chunk on one mode. Bins are uniform over the normalized range [-1, 1], or quantiles of the
 training actions (``binning="quantile"``, fitted in ``fit_data`` and saved as buffers). Sampling draws
 with a temperature (``deterministic``: greedy argmax) and decodes each bin to its centre.
+
+The default temperature is 0.7, not 1: sharpening every conditional a little trims the stray tail
+draws that at 1.0 now and then flip a chunk to the other side half-way through a swerve. On the Fork
+bench over three training seeds and two sets of 100 evaluation seeds, 1.0 gave 0.90-0.99 success
+and 0.7 gave 0.95-0.99, with both sides still taken (docs/BENCHMARKS.md). ``sample`` and the
+histograms use the same temperature; ``temperature=1`` is the unsharpened model distribution.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from ilkit.policies.heads.base import Head, check_option, fill_padding, masked_m
 
 
 class ARHead(Head):
-    """Options: ``bins`` (256), ``binning`` (uniform|quantile), ``temperature`` (1.0), ``arch``
+    """Options: ``bins`` (256), ``binning`` (uniform|quantile), ``temperature`` (0.7), ``arch``
     (made|transformer), ``made_hidden`` (512); for the transformer ``d_model`` (128), ``layers`` (2),
     ``n_heads`` (4)."""
 
@@ -37,7 +43,7 @@ class ARHead(Head):
     has_temperature = True
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, bins: int = 256,
-                 binning: str = "uniform", temperature: float = 1.0, arch: str = "made", d_model: int = 128,
+                 binning: str = "uniform", temperature: float = 0.7, arch: str = "made", d_model: int = 128,
                  layers: int = 2, n_heads: int = 4, made_hidden: int = 512) -> None:
         super().__init__(feature_dim, action_dim, chunk, choices)
         check_option(self.name, "bins", bins, isinstance(bins, int) and bins >= 2, "use an integer >= 2")
