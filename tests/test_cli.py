@@ -56,6 +56,9 @@ def test_collect_info_train_eval(tmp_path):
         (["train", "/nonexistent/x", "--policy", "ar", "--out", "/tmp/r", "--head-kwargs", "bins"], "--head-kwargs 'bins': expected key=value"),
         (["bench", "multimodal", "--heads", "ar", "--head-kwargs", "ar:bins"], "expected HEAD:key=value"),
         (["bench", "dagger", "--envs", "fork", "--per-round", "0"], "bench dagger: --per-round 0"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "0"], "--ensemble must be >= 1"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
+        (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, message):
@@ -96,6 +99,16 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     assert human.returncode == 2 and "teleop device" in human.stderr and len(human.stderr.strip().splitlines()) == 1
     bad = ilkit("dagger", "track", "--sampler", "balanced:2", "--rounds", "1", "--out", str(tmp_path / "b"), *common, ok=False)
     assert bad.returncode == 2 and "balanced" in bad.stderr
+
+
+def test_train_and_eval_an_ensemble(tmp_path):
+    data, run = tmp_path / "demos", tmp_path / "ens"
+    ilkit("collect", "fork", "--episodes", "2", "--out", str(data))
+    tr = last_json(ilkit("train", str(data), "--policy", "mse", "--out", str(run), "--steps", "5", "--hidden", "16", "--depth", "1",
+                         "--ensemble", "2", "--json"))
+    assert tr["ensemble"] == 2 and (run / "member-1" / "model.safetensors").is_file()
+    ev = last_json(ilkit("eval", str(run), "--episodes", "2", "--json"))
+    assert ev["episodes"] == 2 and ev["agent"] == "policy:mse"
 
 
 def test_eval_inference_options(tmp_path):

@@ -96,11 +96,13 @@ def train(
     depth: int = typer.Option(3, "--depth"),
     execute: str = typer.Option("open-loop", "--execute", help="Default executor stored in the checkpoint."),
     head_kwargs: Optional[list[str]] = typer.Option(None, "--head-kwargs", help="Head options key=value (repeatable)."),
+    ensemble: int = typer.Option(1, "--ensemble", help="Train N members (seeds seed..seed+N-1) that act as one policy."),
+    ensemble_combine: Optional[str] = typer.Option(None, "--ensemble-combine", help="mean (default for mse) or mixture (default for the other heads)."),
     seed: int = typer.Option(0, "--seed"),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
-    """Train a behaviour-cloning policy on a dataset."""
-    from ilkit.algos import TrainConfig, train_on_dataset
+    """Train a behaviour-cloning policy (or an ensemble of them) on a dataset."""
+    from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
     from ilkit.data import Dataset
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.execute.executors import make_executor
@@ -110,10 +112,17 @@ def train(
         raise IlkitError(f"unknown policy {policy!r}: use one of {', '.join(HEADS)}")
     make_executor(execute, chunk)  # validate before training
     options = parse_env_kwargs(head_kwargs, "--head-kwargs")
+    if ensemble < 1:
+        raise IlkitError(f"--ensemble must be >= 1, got {ensemble}")
+    if ensemble_combine is not None and (ensemble == 1 or ensemble_combine not in ("mean", "mixture")):
+        raise IlkitError(f"--ensemble-combine {ensemble_combine!r}: use mean or mixture, with --ensemble N > 1")
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
-    _, res = train_on_dataset(Dataset(dataset), policy, cfg, out, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth,
-                              execute=execute, head_kwargs=options)
-    obj = {"run": str(out), "policy": policy, "steps": steps, "final_loss": res.losses[-1],
+    shape = dict(chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, execute=execute, head_kwargs=options)
+    if ensemble > 1:
+        _, res = train_ensemble(Dataset(dataset), policy, cfg, ensemble, out, combine=ensemble_combine, **shape)
+    else:
+        _, res = train_on_dataset(Dataset(dataset), policy, cfg, out, **shape)
+    obj = {"run": str(out), "policy": policy, "steps": steps, "final_loss": res.losses[-1], "ensemble": ensemble,
            "train_seconds": res.seconds, "samples_per_s": res.samples_per_second}
     _out(obj, json_out, f"trained {policy} for {steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
 
@@ -372,6 +381,7 @@ def bench_suite(
     episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
     num_envs: int = typer.Option(1, "--num-envs", help="Evaluation envs in parallel (one process each when > 1)."),
     seed: int = typer.Option(0, "--seed"),
+    ensemble: int = typer.Option(1, "--ensemble", help="Members per task (seeds seed..seed+N-1), acting as one policy; train_seconds adds them up."),
     out: Path = typer.Option(Path("runs/bench-suite"), "--out", help="Demos and checkpoints (demos are reused)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -381,7 +391,7 @@ def bench_suite(
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or list(DEFAULT_TASKS)
     cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
                       batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, obs_noise=obs_noise, execute=execute,
-                      episodes=episodes, num_envs=num_envs, seed=seed, out=str(out))
+                      episodes=episodes, num_envs=num_envs, seed=seed, ensemble=ensemble, out=str(out))
     rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
     _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
 

@@ -31,14 +31,15 @@ def test_targets_pass_fail_and_not_measured():
 
 def test_cli_suite_runs_small_and_prints_json_last(tmp_path):
     args = ["bench", "suite", "--tasks", "lunarlander-continuous", "--demos", "2", "--steps", "20", "--episodes", "2",
-            "--hidden", "32", "--depth", "1", "--out", str(tmp_path), "--json"]
+            "--hidden", "32", "--depth", "1", "--ensemble", "2", "--out", str(tmp_path), "--json"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout.strip().splitlines()[-1])
     assert out["bench"] == "suite" and len(out["rows"]) == 1
     r = out["rows"][0]
     assert ROW_KEYS <= set(r) and r["env"] == "lunarlander-continuous" and r["demos"] == 2 and r["eval_episodes"] == 2
-    assert r["expert_success_rate"] == 1.0 and r["train_seconds"] > 0
+    assert r["expert_success_rate"] == 1.0 and r["train_seconds"] > 0 and r["ensemble"] == 2
+    assert len(list(tmp_path.glob("lunarlander-continuous/run-*-e2/member-*"))) == 2
     assert out["targets"][0]["result"].startswith("not measured")
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import csv
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -20,8 +20,9 @@ from ilkit.data.normalizer import Normalizer
 from ilkit.data.schema import ACTION, OBS
 from ilkit.data.windows import Windows
 from ilkit.errors import IlkitError
-from ilkit.policies.checkpoint import save_policy
+from ilkit.policies.checkpoint import read_config, save_ensemble, save_policy
 from ilkit.policies.config import PolicyConfig
+from ilkit.policies.ensemble import Ensemble
 from ilkit.policies.policy import Policy, build_policy
 
 # A sampler draws the window indices of one batch: (batch_size, generator) -> (B,) long tensor.
@@ -169,6 +170,31 @@ def train_on_dataset(dataset: Dataset, head: str, config: TrainConfig, out_dir: 
                          "steps": int(len(steps.action)), "features": {k: f.to_json() for k, f in dataset.info.features.items()}}}
     result = train(policy, windows, config, out_dir, extra=extra)
     return policy, result
+
+
+def train_ensemble(dataset: Dataset, head: str, config: TrainConfig, members: int, out_dir: str | Path | None = None,
+                   episodes: list[int] | None = None, combine: str | None = None,
+                   **policy_overrides: Any) -> tuple[Ensemble, TrainResult]:
+    """``members`` BC policies on the same data, seeds ``config.seed + i``; saved as ``out_dir/member-i``
+    plus the ensemble's config.json. The result's seconds add up every member's training; its losses are
+    the members' mean loss per step; its metrics are member 0's."""
+    if members < 1:
+        raise IlkitError(f"--ensemble must be >= 1, got {members}")
+    policies, results = [], []
+    for i in range(members):
+        member_dir = Path(out_dir) / f"member-{i}" if out_dir is not None else None
+        pol, res = train_on_dataset(dataset, head, replace(config, seed=config.seed + i), member_dir, episodes, **policy_overrides)
+        policies.append(pol)
+        results.append(res)
+    ensemble = Ensemble(policies, combine)
+    if out_dir is not None:
+        save_ensemble(ensemble, out_dir, [f"member-{i}" for i in range(members)],
+                      extra={"dataset": read_config(Path(out_dir) / "member-0").get("dataset")})
+    seconds = sum(r.seconds for r in results)
+    samples = sum(r.samples_per_second * r.seconds for r in results)
+    losses = [sum(step) / members for step in zip(*(r.losses for r in results))]
+    return ensemble, TrainResult(losses=losses, seconds=seconds,
+                                 samples_per_second=samples / max(seconds, 1e-9), metrics=results[0].metrics)
 
 
 def _write_csv(path: Path, rows: list[dict[str, float]]) -> None:

@@ -336,6 +336,8 @@ class DaggerRun:
             beta = None
             if r == 0 and cfg.init_run is not None:
                 policy = load_policy(cfg.init_run)
+                if not isinstance(policy, Policy):
+                    raise IlkitError(f"--init-run {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
                 save_policy(policy, self.root / "round_000")
             elif r == 0:
                 policy = self.fit(self.training_steps(demos, corr, roll, 0), None, 0)

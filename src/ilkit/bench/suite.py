@@ -17,7 +17,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from ilkit.algos import TrainConfig, train_on_dataset
+from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
 from ilkit.collect import collect
 from ilkit.data import Dataset
 from ilkit.envs.registry import env_spec, make_env
@@ -70,12 +70,14 @@ class SuiteConfig:
     num_envs: int = 1
     """Envs run in parallel during evaluation (one process each when > 1)."""
     seed: int = 0
+    ensemble: int = 1
+    """Policies per task, trained from seeds seed..seed+N-1 and acting as one (``ilkit train --ensemble``)."""
     out: str = "runs/bench-suite"
     """Where demos and checkpoints go (demos are reused when a directory already holds enough)."""
 
     def __post_init__(self) -> None:
-        if self.demos < 1 or self.episodes < 1 or self.steps < 1 or self.num_envs < 1:
-            raise IlkitError("--demos, --episodes, --steps and --num-envs must be >= 1")
+        if self.demos < 1 or self.episodes < 1 or self.steps < 1 or self.num_envs < 1 or self.ensemble < 1:
+            raise IlkitError("--demos, --episodes, --steps, --num-envs and --ensemble must be >= 1")
 
 
 def _slug(env: str) -> str:
@@ -115,9 +117,13 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
     tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, obs_noise=cfg.obs_noise, seed=cfg.seed, progress=False)
     noise = f"-n{cfg.obs_noise:g}" if cfg.obs_noise else ""
-    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}{noise}"
-    policy, res = train_on_dataset(ds, head, tcfg, run_dir, episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs,
-                                   hidden=cfg.hidden, depth=cfg.depth)
+    members = f"-e{cfg.ensemble}" if cfg.ensemble > 1 else ""
+    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}{noise}{members}"
+    shape = dict(episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden, depth=cfg.depth)
+    if cfg.ensemble > 1:
+        policy, res = train_ensemble(ds, head, tcfg, cfg.ensemble, run_dir, **shape)
+    else:
+        policy, res = train_on_dataset(ds, head, tcfg, run_dir, **shape)
     start = time.perf_counter()
     eval_seed = 1000 + cfg.seed
     parallel = cfg.num_envs > 1
@@ -130,7 +136,7 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
         "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return,
         "return_ratio": report.mean_return / expert.mean_return if expert.mean_return else None,
         "train_seconds": res.seconds, "eval_episodes": report.episodes,
-        "train_steps": cfg.steps, "obs_noise": cfg.obs_noise, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
+        "train_steps": cfg.steps, "ensemble": cfg.ensemble, "obs_noise": cfg.obs_noise, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
         "execute": report.execute,
         "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "eval_seconds": time.perf_counter() - start,
     }

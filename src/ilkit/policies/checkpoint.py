@@ -1,6 +1,7 @@
 """Checkpoints: ``model.safetensors`` (weights) + ``config.json`` (policy config, normalizer, schema, version).
 
-Loading never unpickles anything.
+An ensemble's run directory holds a ``config.json`` whose ``ensemble`` section names its member
+directories (each an ordinary checkpoint) and how they combine. Loading never unpickles anything.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import ilkit
 from ilkit.data.normalizer import Normalizer
 from ilkit.errors import IlkitError
 from ilkit.policies.config import PolicyConfig
+from ilkit.policies.ensemble import Ensemble
 from ilkit.policies.policy import Policy, build_policy
 
 WEIGHTS = "model.safetensors"
@@ -52,10 +54,28 @@ def read_config(run_dir: str | Path) -> dict[str, Any]:
         raise IlkitError(f"run {run_dir}: {CONFIG} is not valid JSON ({e.msg} at line {e.lineno})") from None
 
 
-def load_policy(run_dir: str | Path) -> Policy:
-    """Rebuilds the policy from config.json and loads its weights from model.safetensors."""
+def save_ensemble(ensemble: Ensemble, run_dir: str | Path, member_dirs: list[str], extra: dict[str, Any] | None = None) -> Path:
+    """Writes the ensemble's config.json; its members are already saved in ``run_dir/<member_dirs[i]>``."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config = {"ilkit_version": ilkit.__version__, "ensemble": {"members": member_dirs, "combine": ensemble.combine},
+              "policy": ensemble.config.to_json(), **(extra or {})}
+    (run_dir / f".{CONFIG}.tmp").write_text(json.dumps(config, indent=2) + "\n")
+    os.replace(run_dir / f".{CONFIG}.tmp", run_dir / CONFIG)
+    return run_dir
+
+
+def load_policy(run_dir: str | Path) -> Policy | Ensemble:
+    """Rebuilds the policy from config.json and loads its weights from model.safetensors (or every
+    member of an ensemble from its own directory)."""
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
+    if "ensemble" in cfg:
+        spec = cfg["ensemble"]
+        members = spec.get("members") if isinstance(spec, dict) else None
+        if not isinstance(members, list) or not members or not all(isinstance(m, str) for m in members):
+            raise IlkitError(f"run {run_dir}: {CONFIG} 'ensemble.members' must be a non-empty list of member directories")
+        return Ensemble([load_policy(run_dir / m) for m in members], spec.get("combine"))
     for key in ("policy", "normalizer"):
         if key not in cfg:
             raise IlkitError(f"run {run_dir}: {CONFIG} has no {key!r} section")

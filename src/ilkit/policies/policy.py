@@ -26,7 +26,32 @@ from ilkit.policies.config import PolicyConfig
 from ilkit.policies.heads.base import Head
 
 
-class Policy(nn.Module):
+class ActsThroughController:
+    """``select_action`` / ``reset`` for anything with ``config`` and ``predict_action_chunk`` (a Policy, an Ensemble)."""
+
+    config: PolicyConfig
+    _controller: Any
+
+    def select_action(self, obs: np.ndarray) -> np.ndarray:
+        """One observation (*obs_shape) in, one action (Da,) out, through the executor ``config.execute``.
+
+        Chunks never reach the env except through an executor, so ensembling cannot be skipped by
+        accident: a temporal-ensembling checkpoint ensembles here exactly as in ``ilkit eval``. Changing
+        ``config.execute`` starts a fresh executor (and history) at the next call.
+        """
+        from ilkit.execute.controller import Controller
+
+        if self._controller is None or self._controller.execute != self.config.execute:
+            self._controller = Controller(self, num_envs=1, execute=self.config.execute)
+        return self._controller.act(np.asarray(obs)[None])[0]
+
+    def reset(self) -> None:
+        """Clears the executor queue and observation history of ``select_action`` (call between episodes)."""
+        if self._controller is not None:
+            self._controller.reset()
+
+
+class Policy(ActsThroughController, nn.Module):
     """A behaviour-cloning policy over action chunks."""
 
     def __init__(self, config: PolicyConfig, normalizer: Normalizer, backbone: nn.Module, head: Head) -> None:
@@ -81,24 +106,6 @@ class Policy(nn.Module):
         if self.config.discrete:
             return chunk.long()
         return self.normalizer.unnormalize(ACTION, chunk)
-
-    def select_action(self, obs: np.ndarray) -> np.ndarray:
-        """One observation (*obs_shape) in, one action (Da,) out, through the executor ``config.execute``.
-
-        Chunks never reach the env except through an executor, so ensembling cannot be skipped by
-        accident: an ensembling checkpoint ensembles here exactly as in ``ilkit eval``. Changing
-        ``config.execute`` starts a fresh executor (and history) at the next call.
-        """
-        from ilkit.execute.controller import Controller
-
-        if self._controller is None or self._controller.execute != self.config.execute:
-            self._controller = Controller(self, num_envs=1, execute=self.config.execute)
-        return self._controller.act(np.asarray(obs)[None])[0]
-
-    def reset(self) -> None:
-        """Clears the executor queue and observation history of ``select_action`` (call between episodes)."""
-        if self._controller is not None:
-            self._controller.reset()
 
     def num_params(self) -> int:
         return sum(p.numel() for p in self.parameters())
