@@ -151,3 +151,15 @@ def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
             DaggerConfig(env="track", **bad)
     with pytest.raises(IlkitError, match="dagger.json"):
         DaggerRun.resume(tmp_path)
+
+
+def test_an_ensemble_init_run_is_a_one_line_error(tmp_path):
+    from ilkit.algos import TrainConfig, train_ensemble
+    from ilkit.collect import collect
+
+    collect("track", tmp_path / "demos", 2, seed=0, env_kwargs={"horizon": 15})
+    train_ensemble(Dataset(tmp_path / "demos"), "mse", TrainConfig(steps=5, batch_size=16, progress=False), 2,
+                   tmp_path / "ens", hidden=8, depth=1)
+    cfg = DaggerConfig(env="track", data=str(tmp_path / "demos"), init_run=str(tmp_path / "ens"), rounds=1, **TINY)
+    with pytest.raises(IlkitError, match="an ensemble; DAgger starts from a single policy"):
+        DaggerRun(cfg, tmp_path / "run").run()
