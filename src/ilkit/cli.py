@@ -107,6 +107,7 @@ def train(
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.execute.executors import make_executor
     from ilkit.policies import HEADS
+    from ilkit.policies.ensemble import COMBINES
 
     if policy not in HEADS:
         raise IlkitError(f"unknown policy {policy!r}: use one of {', '.join(HEADS)}")
@@ -114,8 +115,8 @@ def train(
     options = parse_env_kwargs(head_kwargs, "--head-kwargs")
     if ensemble < 1:
         raise IlkitError(f"--ensemble must be >= 1, got {ensemble}")
-    if ensemble_combine is not None and (ensemble == 1 or ensemble_combine not in ("mean", "mixture")):
-        raise IlkitError(f"--ensemble-combine {ensemble_combine!r}: use mean or mixture, with --ensemble N > 1")
+    if ensemble_combine is not None and (ensemble == 1 or ensemble_combine not in COMBINES):
+        raise IlkitError(f"--ensemble-combine {ensemble_combine!r}: use {' or '.join(COMBINES)}, with --ensemble N > 1")
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
     shape = dict(chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, execute=execute, head_kwargs=options)
     if ensemble > 1:

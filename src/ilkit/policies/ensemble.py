@@ -57,10 +57,17 @@ class Ensemble(ActsThroughController, nn.Module):
     @torch.no_grad()
     def predict_action_chunk(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """Raw obs history (B, n_obs, *obs_shape) -> raw action chunk (B, k, Da)."""
+        if self.combine == "mixture":  # only the drawn member runs, on its own rows
+            pick = torch.randint(0, len(self.members), (obs.shape[0],), generator=generator)
+            out: torch.Tensor | None = None
+            for i in pick.unique().tolist():
+                part = self.members[i].predict_action_chunk(obs[pick == i], generator)
+                if out is None:
+                    out = part.new_empty((obs.shape[0], *part.shape[1:]))
+                out[pick == i] = part
+            assert out is not None, "predict_action_chunk needs at least one observation"
+            return out
         chunks = torch.stack([m.predict_action_chunk(obs, generator) for m in self.members])  # (N, B, k, Da)
-        if self.combine == "mixture":
-            pick = torch.randint(0, len(self.members), (chunks.shape[1],), generator=generator)
-            return chunks[pick, torch.arange(chunks.shape[1])]
         if self.config.discrete:
             return chunks.mode(dim=0).values  # per-element majority vote (ties: the smallest choice)
         return chunks.mean(dim=0)
