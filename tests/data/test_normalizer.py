@@ -21,6 +21,18 @@ def test_modes_and_exact_round_trip():
     torch.testing.assert_close(norm.unnormalize("act", a), torch.from_numpy(act), rtol=0, atol=1e-5)
 
 
+def test_a_constant_dimension_is_not_read_and_comes_back_exactly():
+    act = np.zeros((100, 2), np.float32)
+    act[:, 0] = np.linspace(-1, 1, 100)  # dim 1 never moves (reach's gripper effort)
+    norm = Normalizer.fit({"obs": act + 0.25, "act": act}, {"obs": "mean_std", "act": "min_max"})
+    far = torch.tensor([[0.0, 0.9]])
+    assert norm.normalize("obs", far)[0, 1] == 0, "an input the data never varied is not read"
+    out = norm.unnormalize("act", torch.tensor([[0.3, 0.7], [-2.0, -5.0]]))
+    assert torch.all(out[:, 1] == 0.0), "a network's error on a constant output does not reach the env"
+    again = Normalizer.from_json(norm.to_json())
+    assert torch.equal(again.unnormalize("act", torch.tensor([[0.3, 0.7]])), out[:1])
+
+
 def test_json_round_trip_is_identical():
     x = np.random.default_rng(1).normal(size=(50, 3)).astype(np.float32)
     norm = Normalizer.fit({"k": x}, {"k": "mean_std"})

@@ -4,7 +4,10 @@
   - ``min_max``  (default for actions): maps the data range to [-1, 1]
   - ``mean_std`` (default for observations): zero mean, unit variance
   - ``identity``: unchanged (discrete actions)
-A dimension with (near) zero spread keeps scale 1, so the map stays exactly invertible.
+A dimension the data never varies (spread below 1e-6) is a constant: it gets scale 0, normalizes to 0
+whatever comes in and unnormalizes to its value exactly. A policy can then neither read it nor drift
+on it. (Meta-World reach's gripper effort is always 0 in the demos. With scale 1, a policy's small
+output errors there closed the gripper, moved an input it had never seen move, and fed back.)
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ class Normalizer:
             if mode not in MODES:
                 raise IlkitError(f"normalizer key {key!r}: mode {mode!r} is not one of {', '.join(MODES)}")
         self.stats = {k: (m, np.asarray(s, np.float32), np.asarray(c, np.float32)) for k, (m, s, c) in stats.items()}
-        self._torch: dict[tuple[str, torch.device], tuple[torch.Tensor, torch.Tensor]] = {}
+        self._torch: dict[tuple[str, torch.device], tuple[torch.Tensor, ...]] = {}
 
     @classmethod
     def fit(cls, arrays: dict[str, np.ndarray], modes: dict[str, str]) -> "Normalizer":
@@ -45,25 +48,27 @@ class Normalizer:
                 shift, scale = np.zeros(x.shape[1]), np.ones(x.shape[1])
             else:
                 raise IlkitError(f"normalizer key {key!r}: mode {mode!r} is not one of {', '.join(MODES)}")
-            scale = np.where(scale < _EPS, 1.0, scale)
+            scale = np.where(scale < _EPS, 0.0, scale)
             shape = np.asarray(arrays[key]).shape[1:]
             stats[key] = (mode, shift.reshape(shape), scale.reshape(shape))
         return cls(stats)
 
-    def _get(self, key: str, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+    def _get(self, key: str, device: torch.device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """shift, scale and 1/scale (0 where scale is 0: a constant dimension) as tensors on ``device``."""
         if key not in self.stats:
             raise IlkitError(f"normalizer has no statistics for {key!r} (it has {', '.join(self.stats)})")
         if (key, device) not in self._torch:
             _, shift, scale = self.stats[key]
-            self._torch[(key, device)] = (torch.as_tensor(shift, device=device), torch.as_tensor(scale, device=device))
+            inverse = np.divide(1.0, scale, out=np.zeros_like(scale), where=scale != 0)
+            self._torch[(key, device)] = tuple(torch.as_tensor(a, device=device) for a in (shift, scale, inverse))
         return self._torch[(key, device)]
 
     def normalize(self, key: str, x: torch.Tensor) -> torch.Tensor:
-        shift, scale = self._get(key, x.device)
-        return (x - shift) / scale
+        shift, _, inverse = self._get(key, x.device)
+        return (x - shift) * inverse
 
     def unnormalize(self, key: str, x: torch.Tensor) -> torch.Tensor:
-        shift, scale = self._get(key, x.device)
+        shift, scale, _ = self._get(key, x.device)
         return x * scale + shift
 
     def to_json(self) -> dict[str, Any]:
