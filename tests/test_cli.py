@@ -40,6 +40,16 @@ def test_collect_info_train_eval(tmp_path):
     assert ex["success_rate"] == 1.0 and ex["agent"] == "expert:scripted"
 
 
+def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
+    data, run = tmp_path / "demos", tmp_path / "run"
+    ilkit("collect", "track", "--episodes", "2", "--out", str(data), "--env-kwargs", "horizon=15")
+    ilkit("train", str(data), "--out", str(run), "--steps", "5", "--hidden", "8", "--depth", "1", "--obs-dims", "1")
+    ev = last_json(ilkit("eval", str(run), "--episodes", "2", "--json"))
+    assert ev["mean_length"] == 15, "eval runs the env the demos were collected in (horizon=15), not its default"
+    bad = ilkit("train", str(data), "--out", str(tmp_path / "r2"), "--steps", "5", "--obs-dims", "0:3", ok=False)
+    assert bad.returncode == 2 and "obs_dims [0, 1, 2]" in bad.stderr and "Traceback" not in bad.stderr
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -59,6 +69,8 @@ def test_collect_info_train_eval(tmp_path):
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "0"], "--ensemble must be >= 1"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
         (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
+        (["bench", "suite", "--tasks", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, message):

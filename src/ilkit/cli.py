@@ -89,6 +89,7 @@ def train(
     batch_size: int = typer.Option(256, "--batch-size"),
     chunk: int = typer.Option(1, "--chunk", help="Actions per prediction (k)."),
     n_obs: int = typer.Option(1, "--n-obs", help="Observation history length."),
+    obs_dims: Optional[str] = typer.Option(None, "--obs-dims", help="Observation indices the policy reads, e.g. 3,7:11,39:48 (default: all)."),
     lr: float = typer.Option(1e-3, "--lr"),
     ema: float = typer.Option(0.0, "--ema", help="EMA decay of weights (0 = off)."),
     obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on the normalized observations (augmentation; 0 = off)."),
@@ -107,6 +108,7 @@ def train(
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.execute.executors import make_executor
     from ilkit.policies import HEADS
+    from ilkit.policies.config import parse_obs_dims
     from ilkit.policies.ensemble import COMBINES
 
     if policy not in HEADS:
@@ -118,7 +120,8 @@ def train(
     if ensemble_combine is not None and (ensemble == 1 or ensemble_combine not in COMBINES):
         raise IlkitError(f"--ensemble-combine {ensemble_combine!r}: use {' or '.join(COMBINES)}, with --ensemble N > 1")
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
-    shape = dict(chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, execute=execute, head_kwargs=options)
+    shape = dict(chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, execute=execute, head_kwargs=options,
+                 obs_dims=parse_obs_dims(obs_dims) if obs_dims is not None else None)
     if ensemble > 1:
         _, res = train_ensemble(Dataset(dataset), policy, cfg, ensemble, out, combine=ensemble_combine, **shape)
     else:
@@ -177,7 +180,10 @@ def eval_cmd(
 
         pol = load_policy(run)
         pol.set_inference(deterministic=deterministic or None, steps=inference_steps, temperature=temperature)
-        env = env or read_config(run).get("dataset", {}).get("env_id")
+        trained_on = read_config(run).get("dataset", {})
+        if env is None:  # the training env, with the options its demos were collected under
+            env = trained_on.get("env_id")
+            kwargs = kwargs or dict(trained_on.get("env_kwargs") or {})
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
         report, results = evaluate_policy(pol, env, episodes, seed=seed, execute=execute, num_envs=num_envs,
@@ -225,6 +231,7 @@ def dagger(
     hidden: int = typer.Option(256, "--hidden"),
     depth: int = typer.Option(3, "--depth"),
     chunk: int = typer.Option(1, "--chunk"),
+    obs_dims: Optional[str] = typer.Option(None, "--obs-dims", help="Observation indices the policy reads, e.g. 3,7:11,39:48 (default: all)."),
     eval_episodes: int = typer.Option(50, "--eval-episodes"),
     seed: int = typer.Option(0, "--seed"),
     env_kwargs: Optional[list[str]] = EnvKwargs,
@@ -234,6 +241,7 @@ def dagger(
     from ilkit.algos.dagger import DaggerConfig, DaggerRun
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.eval.report import table
+    from ilkit.policies.config import parse_obs_dims
 
     if resume is not None:
         run = DaggerRun.resume(resume, rounds=rounds)
@@ -248,7 +256,8 @@ def dagger(
                            data=str(data) if data else None, init_run=str(init) if init else None,
                            episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, sampler=sampler, gate=gate,
                            execute=execute, tau=tau, recover_steps=recover_steps, pre_steps=pre_steps, steps=steps, batch_size=batch_size, hidden=hidden, depth=depth,
-                           chunk=chunk, eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))
+                           chunk=chunk, obs_dims=parse_obs_dims(obs_dims) if obs_dims is not None else None,
+                           eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))
         run = DaggerRun(cfg, out)
     rows = run.run(progress=None if json_out else lambda r: typer.echo(
         f"round {r['round']}: labels {r['expert_labels']}, success {r['success_rate']:.3f}, disagreement {r['disagreement']:.3f}"))
@@ -347,6 +356,7 @@ def bench_dagger(
     depth: int = typer.Option(2, "--depth"),
     eval_episodes: int = typer.Option(40, "--eval-episodes", help="Evaluation episodes per row (seeds 1000..)."),
     tau: float = typer.Option(0.3, "--tau", help="HG-DAgger auto gate: take over when |a_learner - a_expert| > tau."),
+    metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
     seed: int = typer.Option(0, "--seed"),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -357,7 +367,7 @@ def bench_dagger(
     demos = parse_list(bc_demos, int, "--bc-demos")
     cfg = BenchConfig.quick(seed) if quick else BenchConfig(
         seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
-        hidden=hidden, depth=depth, eval_episodes=eval_episodes, tau=tau)
+        hidden=hidden, depth=depth, eval_episodes=eval_episodes, tau=tau, metaworld_obs=metaworld_obs)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
@@ -378,6 +388,7 @@ def bench_suite(
     depth: int = typer.Option(3, "--depth"),
     lr: float = typer.Option(1e-3, "--lr"),
     obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on normalized observations in training."),
+    metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full (the 39 numbers) or relative (offsets only; see the Meta-World adapter)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
     episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
     num_envs: int = typer.Option(1, "--num-envs", help="Evaluation envs in parallel (one process each when > 1)."),
@@ -392,7 +403,7 @@ def bench_suite(
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or list(DEFAULT_TASKS)
     cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
                       batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, obs_noise=obs_noise, execute=execute,
-                      episodes=episodes, num_envs=num_envs, seed=seed, ensemble=ensemble, out=str(out))
+                      metaworld_obs=metaworld_obs, episodes=episodes, num_envs=num_envs, seed=seed, ensemble=ensemble, out=str(out))
     rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
     _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
 

@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 
 from ilkit.envs import make_env, make_expert
@@ -50,3 +51,21 @@ def test_unknown_task_and_bad_limit_are_one_line():
         make_env("metaworld/pushh-v3")
     with pytest.raises(IlkitError, match="max_steps must be in"):
         make_env("metaworld/reach-v3", max_steps=501)
+
+
+def test_relative_observation_appends_goal_and_object_offsets():
+    full = make_env("metaworld/reach-v3")
+    rel = make_env("metaworld/reach-v3", obs="relative")
+    assert rel.observation_space.shape == (48,)
+    a, _ = full.reset(seed=3)
+    b, _ = rel.reset(seed=3)
+    assert rel.observation_space.contains(b)
+    assert np.array_equal(a, b[:39]), "the first 39 dimensions are the full observation"
+    hand, obj, goal = a[0:3], a[4:7], a[36:39]
+    np.testing.assert_allclose(b[39:], np.concatenate([goal - hand, obj - hand, goal - obj]), atol=1e-6)
+    info, steps = run_expert(rel, make_expert("metaworld/reach-v3", rel), seed=3)
+    assert info["is_success"] and steps < 500, "the expert reads the first 39 dimensions"
+    full.close()
+    rel.close()
+    with pytest.raises(IlkitError, match="obs must be one of full, relative, got 'rel'"):
+        make_env("metaworld/reach-v3", obs="rel")

@@ -166,7 +166,8 @@ def train_on_dataset(dataset: Dataset, head: str, config: TrainConfig, out_dir: 
     policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
     policy.fit_data(torch.from_numpy(steps.action))
     windows = Windows(steps, n_obs=pcfg.n_obs, chunk=pcfg.chunk)
-    extra = {"dataset": {"path": str(dataset.root), "env_id": dataset.info.env_id, "episodes": len(steps.metas),
+    extra = {"dataset": {"path": str(dataset.root), "env_id": dataset.info.env_id,
+                         "env_kwargs": dataset.info.extra.get("env_kwargs", {}), "episodes": len(steps.metas),
                          "steps": int(len(steps.action)), "features": {k: f.to_json() for k, f in dataset.info.features.items()}}}
     result = train(policy, windows, config, out_dir, extra=extra)
     return policy, result

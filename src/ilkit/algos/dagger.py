@@ -100,6 +100,8 @@ class DaggerConfig:
     depth: int = 3
     chunk: int = 1
     n_obs: int = 1
+    obs_dims: list[int] | None = None
+    """Observation indices the policy reads (``ilkit train --obs-dims``); None reads all."""
     eval_episodes: int = 50
     eval_seed: int = 1000
     seed: int = 0
@@ -284,12 +286,13 @@ class DaggerRun:
             policy = prev  # keeps round 0's normalizer: the input scaling must not move under fine-tuned weights
         else:
             pcfg = policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
-                                     depth=cfg.depth, **({"execute": cfg.execute} if cfg.execute else {}))
+                                     depth=cfg.depth, obs_dims=cfg.obs_dims, **({"execute": cfg.execute} if cfg.execute else {}))
             policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
         sources = np.array([m.source for m in steps.metas])[steps.episode]
         windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
         out = self.root / f"round_{round_index:03d}"
-        extra = {"dataset": {"path": str(self.root), "env_id": cfg.env, "episodes": len(steps.metas), "steps": int(len(steps.action))},
+        extra = {"dataset": {"path": str(self.root), "env_id": cfg.env, "env_kwargs": cfg.env_kwargs, "episodes": len(steps.metas),
+                             "steps": int(len(steps.action))},
                  "dagger": {"round": round_index, "sampler": cfg.sampler}}
         train(policy, windows, tcfg, out, sampler=make_sampler(cfg.sampler, sources), extra=extra)
         save_policy(policy, self.root, extra=extra)

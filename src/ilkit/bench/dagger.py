@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
 from ilkit.algos.dagger import DaggerConfig, DaggerRun
+from ilkit.bench.suite import METAWORLD_OBS, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.envs.registry import env_spec, make_env
@@ -46,6 +47,8 @@ class BenchConfig:
     seed: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Options passed to every env (e.g. a short ``horizon`` for track in tests)."""
+    metaworld_obs: str = "full"
+    """What Meta-World policies read: ``full`` or ``relative`` (as in ``ilkit bench suite``)."""
 
     def __post_init__(self) -> None:
         counts = {"--init-demos": self.init_demos, "--per-round": self.per_round, "--steps": self.steps,
@@ -56,6 +59,8 @@ class BenchConfig:
         if bad or not self.bc_demos:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
+        if self.metaworld_obs not in METAWORLD_OBS:
+            raise IlkitError(f"--metaworld-obs must be one of {', '.join(METAWORLD_OBS)}, got {self.metaworld_obs!r}")
 
     @classmethod
     def quick(cls, seed: int = 0) -> "BenchConfig":
@@ -75,7 +80,8 @@ def resolvable(name: str) -> bool:
 
 def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     """All rows for one env."""
-    kw = cfg.env_kwargs
+    view, obs_dims = metaworld_view(env, cfg.metaworld_obs)
+    kw = {**cfg.env_kwargs, **view}
     ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
     common = {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
     rows: list[dict[str, Any]] = []
@@ -84,7 +90,8 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     ds = Dataset(demos)
     tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed, progress=False)
     for n in cfg.bc_demos:
-        pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth)
+        pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
+                                  obs_dims=obs_dims)
         rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
         rows.append({**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
                      "expert_labels": sum(m.length for m in ds.episodes[:n]), "success_rate": rep.success_rate, "mean_return": rep.mean_return})
@@ -94,7 +101,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta="constant:0", gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, seed=cfg.seed, env_kwargs=kw)
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              "expert_labels": r["expert_labels"], "success_rate": r["success_rate"], "mean_return": r["mean_return"]})

@@ -37,6 +37,7 @@ METAWORLD_TARGET_DEMOS = 10
 TRAIN_SECONDS_LIMIT = 600.0
 LUNAR_TARGET_RATIO = 0.95
 LUNAR_TARGET_DEMOS = 50
+METAWORLD_OBS = ("full", "relative")
 
 
 @dataclass
@@ -63,6 +64,9 @@ class SuiteConfig:
     lr: float = 1e-3
     obs_noise: float = 0.0
     """Std of the Gaussian noise added to normalized observations in training (augmentation; 0 = off)."""
+    metaworld_obs: str = "full"
+    """What Meta-World policies read: ``full`` (the 39 numbers) or ``relative`` (the env's ``obs=relative``
+    offsets, gripper and object orientation only: ``metaworld.RELATIVE_POLICY_DIMS``). Experts read the 39."""
     execute: str | None = None
     """Executor for evaluation (default: the policy's own, open-loop)."""
     episodes: int = 50
@@ -78,20 +82,32 @@ class SuiteConfig:
     def __post_init__(self) -> None:
         if self.demos < 1 or self.episodes < 1 or self.steps < 1 or self.num_envs < 1 or self.ensemble < 1:
             raise IlkitError("--demos, --episodes, --steps, --num-envs and --ensemble must be >= 1")
+        if self.metaworld_obs not in METAWORLD_OBS:
+            raise IlkitError(f"--metaworld-obs must be one of {', '.join(METAWORLD_OBS)}, got {self.metaworld_obs!r}")
 
 
 def _slug(env: str) -> str:
     return env.replace("/", "-")
 
 
-def _demos(env: str, n: int, root: Path, seed: int) -> Dataset:
+def metaworld_view(env: str, mode: str) -> tuple[dict[str, Any], list[int] | None]:
+    """(env kwargs, policy obs_dims) for ``env`` under ``--metaworld-obs MODE``; other envs are unchanged."""
+    if mode == "relative" and env.startswith("metaworld/"):
+        from ilkit.envs.metaworld import RELATIVE_POLICY_DIMS
+
+        return {"obs": "relative"}, list(RELATIVE_POLICY_DIMS)
+    return {}, None
+
+
+def _demos(env: str, n: int, root: Path, seed: int, env_kwargs: dict[str, Any]) -> Dataset:
     """At least N successful expert demos of ``env`` in ``root/demos`` (kept, and topped up by later runs)."""
-    path = root / "demos"
+    path = root / ("demos" + "".join(f"-{k}-{v}" for k, v in sorted(env_kwargs.items())))
     have = Dataset(path) if (path / "meta" / "info.json").is_file() else None
     if have is not None and len(have) >= n:
         return have
     used = [m.seed for m in have.episodes if m.seed is not None] if have is not None else []
-    collect(env, path, n - (len(have) if have is not None else 0), seed=max(used) + 1 if used else seed, num_envs=1)
+    collect(env, path, n - (len(have) if have is not None else 0), seed=max(used) + 1 if used else seed, num_envs=1,
+            env_kwargs=env_kwargs)
     return Dataset(path)
 
 
@@ -113,13 +129,15 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     """One row: collect, train, evaluate policy and expert on the same seeds."""
     head = _head_for(env, cfg)
     root = Path(cfg.out) / _slug(env)
-    ds = _demos(env, cfg.demos, root, cfg.seed)
+    env_kwargs, obs_dims = metaworld_view(env, cfg.metaworld_obs)
+    ds = _demos(env, cfg.demos, root, cfg.seed, env_kwargs)
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
     tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, obs_noise=cfg.obs_noise, seed=cfg.seed, progress=False)
     noise = f"-n{cfg.obs_noise:g}" if cfg.obs_noise else ""
     members = f"-e{cfg.ensemble}" if cfg.ensemble > 1 else ""
-    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}{noise}{members}"
-    shape = dict(episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden, depth=cfg.depth)
+    view = "-relative" if obs_dims is not None else ""
+    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}{noise}{members}{view}"
+    shape = dict(episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden, depth=cfg.depth, obs_dims=obs_dims)
     if cfg.ensemble > 1:
         policy, res = train_ensemble(ds, head, tcfg, cfg.ensemble, run_dir, **shape)
     else:
@@ -128,15 +146,17 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     eval_seed = 1000 + cfg.seed
     parallel = cfg.num_envs > 1
     report, _ = evaluate_policy(policy, env, cfg.episodes, seed=eval_seed, execute=cfg.execute,
-                                num_envs=cfg.num_envs, parallel=parallel)
-    expert, _ = evaluate_expert(env, cfg.episodes, seed=eval_seed, num_envs=cfg.num_envs, parallel=parallel)
+                                num_envs=cfg.num_envs, parallel=parallel, env_kwargs=env_kwargs)
+    expert, _ = evaluate_expert(env, cfg.episodes, seed=eval_seed, num_envs=cfg.num_envs, parallel=parallel,
+                                env_kwargs=env_kwargs)
     return {
         "env": env, "policy": head, "demos": cfg.demos,
         "success_rate": report.success_rate, "mean_return": report.mean_return,
         "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return,
         "return_ratio": report.mean_return / expert.mean_return if expert.mean_return else None,
         "train_seconds": res.seconds, "eval_episodes": report.episodes,
-        "train_steps": cfg.steps, "ensemble": cfg.ensemble, "obs_noise": cfg.obs_noise, "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
+        "train_steps": cfg.steps, "ensemble": cfg.ensemble, "obs_noise": cfg.obs_noise,
+        "observation": "relative" if obs_dims is not None else "full", "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
         "execute": report.execute,
         "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "eval_seconds": time.perf_counter() - start,
     }
@@ -179,6 +199,7 @@ def run_suite(cfg: SuiteConfig, log: Any = None) -> tuple[list[dict[str, Any]], 
             log(table(rows[-1:], COLUMNS))
     verdicts = targets(rows)
     lines = [f"bench suite: {cfg.demos} demos, {cfg.steps} steps, obs noise {cfg.obs_noise:g}, chunk {cfg.chunk}, n_obs {cfg.n_obs}, "
+             f"Meta-World observation {cfg.metaworld_obs}, "
              f"{cfg.episodes} evaluation episodes per task (seeds {1000 + cfg.seed}..)", table(rows, COLUMNS)]
     lines += [f"{v['result'].upper() if v['result'] in ('pass', 'fail') else v['result']}: {v['target']} -- measured {v['measured']}"
               for v in verdicts]

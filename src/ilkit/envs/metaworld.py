@@ -12,6 +12,14 @@ Observation (float32, 39): hand xyz, gripper opening, object poses, the previous
 Action (4): hand delta xyz and gripper effort in [-1, 1]. ``info["is_success"]`` is Meta-World's
 ``info["success"]`` reached at any step of the episode; the episode ends on success unless
 ``end_on_success=False``; the step limit is 500 (Meta-World's ``max_path_length``).
+
+``obs="relative"`` appends nine dimensions to that observation (48 in all): goal - hand, object - hand
+and goal - object. They are computed from the 39 above, so they add no information, only a shape that
+makes a goal-to-action map easy to learn from few goals. The expert reads the first 39 either way.
+``RELATIVE_POLICY_DIMS`` are the dimensions a policy reads to see only the offsets, the gripper opening
+and the object's orientation (``ilkit train --obs-dims 3,7:11,39:48``): no absolute position, so what it
+learns at 10 goals carries to the next. Every scripted expert of the default tasks acts on offsets
+only (object - hand, goal - hand), so nothing it needs is hidden.
 """
 
 from __future__ import annotations
@@ -30,6 +38,16 @@ from ilkit.errors import IlkitError
 MAX_STEPS = 500
 CAMERA = "corner2"
 RENDER_SIZE = 160  # MuJoCo renders in software here (~0.25 s a frame at this size): keep frames small
+OBS_MODES = ("full", "relative")
+BASE_DIM = 39
+HAND, OBJECT, GOAL = slice(0, 3), slice(4, 7), slice(36, 39)
+RELATIVE_POLICY_DIMS = (3, 7, 8, 9, 10, *range(BASE_DIM, BASE_DIM + 9))
+
+
+def relative_features(obs: np.ndarray) -> np.ndarray:
+    """goal - hand, object - hand, goal - object (each xyz) of Meta-World observations ``(..., 39)``."""
+    hand, obj, goal = obs[..., HAND], obs[..., OBJECT], obs[..., GOAL]
+    return np.concatenate([goal - hand, obj - hand, goal - obj], axis=-1)
 
 
 def _import_metaworld(env: str) -> Any:
@@ -57,10 +75,12 @@ class MetaWorldEnv(gym.Wrapper):
     """One Meta-World task with reproducible per-seed placements and ``info['is_success']``."""
 
     def __init__(self, task: str, render_mode: str | None = None, end_on_success: bool = True,
-                 max_steps: int = MAX_STEPS, camera: str = CAMERA, size: int = RENDER_SIZE) -> None:
+                 max_steps: int = MAX_STEPS, camera: str = CAMERA, size: int = RENDER_SIZE, obs: str = "full") -> None:
         _import_metaworld(f"metaworld/{task}")
         if not 1 <= max_steps <= MAX_STEPS:
             raise IlkitError(f"metaworld/{task}: max_steps must be in [1, {MAX_STEPS}] (Meta-World's limit), got {max_steps}")
+        if obs not in OBS_MODES:
+            raise IlkitError(f"metaworld/{task}: obs must be one of {', '.join(OBS_MODES)}, got {obs!r}")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             # num_goals=1: MT1 pre-draws 50 goals by resetting the env 50 times (seconds); we draw our own per seed.
@@ -70,6 +90,7 @@ class MetaWorldEnv(gym.Wrapper):
         super().__init__(env)
         self.task = task
         self.end_on_success = bool(end_on_success)
+        self.relative = obs == "relative"
         base = env.unwrapped
         selector = _find_wrapper(env, "RandomTaskSelectWrapper")
         selector.toggle_sample_tasks_on_reset(False)
@@ -77,7 +98,12 @@ class MetaWorldEnv(gym.Wrapper):
         base._freeze_rand_vec = False  # draw a placement at every reset ...
         base.seeded_rand_vec = True  # ... from the env's own seeded RNG (not the global numpy one)
         space = base.sawyer_observation_space
-        self.observation_space = gym.spaces.Box(space.low.astype(np.float32), space.high.astype(np.float32), dtype=np.float32)
+        low, high = space.low.astype(np.float32), space.high.astype(np.float32)
+        if self.relative:  # a - b lies in [low_a - high_b, high_a - low_b]
+            pairs = [(low[a] - high[b], high[a] - low[b]) for a, b in ((GOAL, HAND), (OBJECT, HAND), (GOAL, OBJECT))]
+            low = np.concatenate([low, *[lo for lo, _ in pairs]])
+            high = np.concatenate([high, *[hi for _, hi in pairs]])
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self.action_space = base.action_space
         self.metadata = {**base.metadata, "render_fps": int(round(1.0 / base.dt))}
         self._succeeded = False
@@ -91,14 +117,18 @@ class MetaWorldEnv(gym.Wrapper):
         self._succeeded = False
         info = dict(info)
         info["is_success"] = False
-        return obs.astype(np.float32), info
+        return self._observe(obs), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         obs, reward, terminated, truncated, info = self.env.step(np.asarray(action, dtype=np.float32))
         self._succeeded = self._succeeded or bool(info.get("success", 0.0))
         info = dict(info)
         info["is_success"] = self._succeeded
-        return obs.astype(np.float32), float(reward), bool(terminated), bool(truncated), info
+        return self._observe(obs), float(reward), bool(terminated), bool(truncated), info
+
+    def _observe(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        return np.concatenate([obs, relative_features(obs)]) if self.relative else obs
 
     def render(self) -> np.ndarray | None:
         frame = self.env.render()
@@ -109,8 +139,8 @@ class MetaWorldEnv(gym.Wrapper):
 class MetaWorldExpert:
     """The task's scripted policy from ``metaworld.policies``, its actions clipped to the action space.
 
-    It acts from the observation only (Meta-World's policies parse positions out of it); the env is
-    read once for its task name and action bounds.
+    It acts from the observation only (Meta-World's policies parse positions out of its first 39
+    dimensions); the env is read once for its task name and action bounds.
     """
 
     kind = "scripted"
@@ -131,7 +161,7 @@ class MetaWorldExpert:
     def act(self, obs: np.ndarray) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "Constant(s) may be too high": clipping is what we do next
-            action = self.policy.get_action(np.asarray(obs, dtype=np.float64))
+            action = self.policy.get_action(np.asarray(obs, dtype=np.float64)[:BASE_DIM])
         return np.clip(action, self.low, self.high).astype(np.float32)
 
 

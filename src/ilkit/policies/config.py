@@ -24,6 +24,8 @@ class PolicyConfig:
     """Actions predicted per query: pi(a_t..a_t+k-1 | o_t-n_obs+1..o_t)."""
     n_obs: int = 1
     """Observation history length the policy conditions on."""
+    obs_dims: list[int] | None = None
+    """Indices of the observation vector the policy reads (after normalization); None reads all."""
     hidden: int = 256
     """Width of the shared MLP backbone."""
     depth: int = 3
@@ -45,6 +47,14 @@ class PolicyConfig:
             raise IlkitError(f"hidden must be >= 1 and depth >= 0, got hidden={self.hidden}, depth={self.depth}")
         if not 0.0 <= self.dropout < 1.0:
             raise IlkitError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.obs_dims is not None:
+            self.obs_dims = [int(i) for i in self.obs_dims]
+            if len(self.obs_shape) != 1:
+                raise IlkitError(f"obs_dims selects from a vector observation; this one has shape {self.obs_shape}")
+            bad = [i for i in self.obs_dims if not 0 <= i < self.obs_shape[0]]
+            if not self.obs_dims or bad or len(set(self.obs_dims)) != len(self.obs_dims):
+                raise IlkitError(f"obs_dims {self.obs_dims}: need distinct indices in [0, {self.obs_shape[0]}) "
+                                 f"(the observation has {self.obs_shape[0]} dimensions)")
 
     @property
     def discrete(self) -> bool:
@@ -52,6 +62,9 @@ class PolicyConfig:
 
     @property
     def obs_size(self) -> int:
+        """Numbers the backbone reads per observation step (len(obs_dims) when set)."""
+        if self.obs_dims is not None:
+            return len(self.obs_dims)
         n = 1
         for s in self.obs_shape:
             n *= s
@@ -69,3 +82,19 @@ class PolicyConfig:
         if unknown:
             raise IlkitError(f"config.json policy has unknown fields {sorted(unknown)} (written by a newer ilkit?)")
         return cls(**d)
+
+
+def parse_obs_dims(text: str) -> list[int]:
+    """``"3,7:11,39:48"`` -> [3, 7, 8, 9, 10, 39, ..., 47]: indices and half-open ``a:b`` ranges."""
+    dims: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if ":" in part:
+                a, b = part.split(":")
+                dims.extend(range(int(a), int(b)))
+            else:
+                dims.append(int(part))
+        except ValueError:
+            raise IlkitError(f"--obs-dims {text!r}: {part!r} is not an index or an a:b range") from None
+    return dims

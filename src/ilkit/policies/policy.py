@@ -65,7 +65,7 @@ class Policy(ActsThroughController, nn.Module):
 
         ``obs_noise`` > 0 adds Gaussian noise of that std to the *normalized* observations (a training
         augmentation, so one number means the same for every dimension whatever its units)."""
-        z = self.normalizer.normalize(OBS, batch[OBS].float())
+        z = self.read(batch[OBS])
         if obs_noise > 0:
             z = z + obs_noise * torch.randn_like(z)
         features = self.backbone(z)
@@ -80,9 +80,16 @@ class Policy(ActsThroughController, nn.Module):
             actions = self.normalizer.normalize(ACTION, actions.float())
         self.head.fit_data(actions)
 
+    def read(self, obs: torch.Tensor) -> torch.Tensor:
+        """Raw observation history (B, n_obs, *obs_shape) -> the normalized numbers the backbone reads."""
+        z = self.normalizer.normalize(OBS, obs.float())
+        if self.config.obs_dims is not None:
+            z = z[..., self.config.obs_dims]
+        return z
+
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """Raw observation history (B, n_obs, *obs_shape) -> features (B, F)."""
-        return self.backbone(self.normalizer.normalize(OBS, obs.float()))
+        return self.backbone(self.read(obs))
 
     # ---- inference ----------------------------------------------------------------------------------
     @torch.no_grad()
