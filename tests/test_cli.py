@@ -46,6 +46,8 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
     ilkit("train", str(data), "--out", str(run), "--steps", "5", "--hidden", "8", "--depth", "1", "--obs-dims", "1")
     ev = last_json(ilkit("eval", str(run), "--episodes", "2", "--json"))
     assert ev["mean_length"] == 15, "eval runs the env the demos were collected in (horizon=15), not its default"
+    more = last_json(ilkit("eval", str(run), "--episodes", "2", "--env-kwargs", "noise=0.0", "--json"))
+    assert more["mean_length"] == 15, "--env-kwargs adds to the recorded options"
     bad = ilkit("train", str(data), "--out", str(tmp_path / "r2"), "--steps", "5", "--obs-dims", "0:3", ok=False)
     assert bad.returncode == 2 and "obs_dims [0, 1, 2]" in bad.stderr and "Traceback" not in bad.stderr
 

@@ -181,9 +181,9 @@ def eval_cmd(
         pol = load_policy(run)
         pol.set_inference(deterministic=deterministic or None, steps=inference_steps, temperature=temperature)
         trained_on = read_config(run).get("dataset", {})
-        if env is None:  # the training env, with the options its demos were collected under
+        if env is None:  # the training env, under the options its demos were collected with (--env-kwargs adds/overrides)
             env = trained_on.get("env_id")
-            kwargs = kwargs or dict(trained_on.get("env_kwargs") or {})
+            kwargs = {**(trained_on.get("env_kwargs") or {}), **kwargs}
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
         report, results = evaluate_policy(pol, env, episodes, seed=seed, execute=execute, num_envs=num_envs,
