@@ -72,6 +72,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
         (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
         (["bench", "suite", "--tasks", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
+        (["bench", "dagger", "--envs", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
     ],
 )

@@ -47,3 +47,22 @@ def test_suite_needs_a_registered_head_for_the_action_type(tmp_path):
     with pytest.raises(IlkitError, match="discrete actions and needs head 'nope'"):
         run_task("lunarlander", SuiteConfig(tasks=["lunarlander"], discrete_policy="nope", out=str(tmp_path)))
     assert not (tmp_path / "lunarlander").exists(), "nothing is collected before the check"
+
+
+def test_metaworld_relative_view_collects_trains_and_evaluates_under_it(tmp_path):
+    from ilkit.data import Dataset
+    from ilkit.envs.metaworld import RELATIVE_POLICY_DIMS
+    from ilkit.policies.checkpoint import read_config
+
+    cfg = SuiteConfig(tasks=["metaworld/reach-v3"], demos=1, steps=5, episodes=1, hidden=16, depth=1,
+                      metaworld_obs="relative", out=str(tmp_path))
+    r = run_task("metaworld/reach-v3", cfg)
+    assert r["observation"] == "relative" and r["expert_success_rate"] == 1.0
+    demos = Dataset(tmp_path / "metaworld-reach-v3" / "demos-obs-relative")
+    assert demos.info.obs.shape == (48,) and demos.info.extra["env_kwargs"] == {"obs": "relative"}
+    (run,) = (tmp_path / "metaworld-reach-v3").glob("run-*-relative")
+    saved = read_config(run)
+    assert saved["policy"]["obs_dims"] == list(RELATIVE_POLICY_DIMS)
+    assert saved["dataset"]["env_kwargs"] == {"obs": "relative"}, "ilkit eval RUN gets the same env"
+    with pytest.raises(IlkitError, match="--metaworld-obs must be one of full, relative, got 'abs'"):
+        SuiteConfig(metaworld_obs="abs")
