@@ -12,7 +12,7 @@ from ilkit.policies.config import parse_obs_dims
 
 
 def test_parse_obs_dims():
-    assert parse_obs_dims("3,7:10, 12") == [3, 7, 8, 9, 12]
+    assert parse_obs_dims("3,7:10, 12") == [3, 7, 8, 9, 12] and parse_obs_dims(None) is None
     with pytest.raises(IlkitError, match="--obs-dims '3,x': 'x' is not an index"):
         parse_obs_dims("3,x")
 

@@ -84,8 +84,10 @@ class PolicyConfig:
         return cls(**d)
 
 
-def parse_obs_dims(text: str) -> list[int]:
-    """``"3,7:11,39:48"`` -> [3, 7, 8, 9, 10, 39, ..., 47]: indices and half-open ``a:b`` ranges."""
+def parse_obs_dims(text: str | None) -> list[int] | None:
+    """``"3,7:11,39:48"`` -> [3, 7, 8, 9, 10, 39, ..., 47]: indices and half-open ``a:b`` ranges (None: all)."""
+    if text is None:
+        return None
     dims: list[int] = []
     for part in text.split(","):
         part = part.strip()

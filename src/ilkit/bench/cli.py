@@ -1,0 +1,174 @@
+"""``ilkit bench ...``: one command per benchmark; each prints a table, ``--json`` one JSON object last.
+
+Imports of the benchmarks themselves happen inside each command, so ``--help`` needs no torch import.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ilkit.cli_common import out as _out
+from ilkit.cli_common import parse_list
+from ilkit.errors import IlkitError
+
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: each prints a table, --json prints one JSON object last.")
+
+DEFAULT_CHUNKING_POLICY = "mdn"  # = ilkit.bench.chunking.DEFAULT_POLICY (kept here so --help needs no torch import)
+
+
+@bench_app.command("chunking")
+def bench_chunking(
+    envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
+    perturb: str = typer.Option("0,1", "--perturb", help="Comma-separated perturbation probabilities (envs with a perturb option)."),
+    chunks: str = typer.Option("1,4,8,16", "--chunks", help="Comma-separated chunk lengths k."),
+    executors: str = typer.Option("open-loop,receding:1,receding:k/2,ensemble:0.01,blend:k/2", "--executors",
+                                  help="Comma-separated executor specs; k/2 resolves per chunk length."),
+    policy: str = typer.Option(DEFAULT_CHUNKING_POLICY, "--policy", help="Head trained for every (env, k)."),
+    demos: int = typer.Option(100, "--demos", help="Expert demos per env."),
+    steps: int = typer.Option(2000, "--steps", help="Training steps per policy."),
+    hidden: int = typer.Option(128, "--hidden", help="Backbone width."),
+    depth: int = typer.Option(2, "--depth", help="Backbone residual blocks."),
+    episodes: int = typer.Option(100, "--episodes", help="Evaluation episodes per row."),
+    num_envs: int = typer.Option(16, "--num-envs", help="Envs stepped together."),
+    seed: int = typer.Option(0, "--seed"),
+    out: Path = typer.Option(Path("runs/bench-chunking"), "--out", help="Datasets, runs and chunking.png go here."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Chunk length x executor: success, queries, compute and smoothness, with and without perturbation."""
+    from ilkit.bench.chunking import ChunkingConfig, render_text, run_chunking
+
+    cfg = ChunkingConfig(
+        envs=parse_list(envs, str, "--envs") if envs else (), perturb=parse_list(perturb, float, "--perturb"),
+        chunks=parse_list(chunks, int, "--chunks"), executors=parse_list(executors, str, "--executors"),
+        policy=policy, demos=demos, steps=steps, hidden=hidden, depth=depth, episodes=episodes, num_envs=num_envs, seed=seed, out=out)
+    if cfg.envs:
+        from ilkit.envs.registry import env_spec
+
+        for name in cfg.envs:
+            env_spec(name)  # unknown names fail now, not after the first env's training
+    rows, summary = run_chunking(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "chunking", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
+@bench_app.command("compounding")
+def bench_compounding(
+    horizons: str = typer.Option("25,50,100,200,400", "--horizons", help="Comma-separated horizons T."),
+    steps: int = typer.Option(1000, "--steps", help="Training steps per fit."),
+    noise: float = typer.Option(0.3, "--noise", help="Learners' actuation noise (the controlled per-step error; 0: fit error only)."),
+    seeds: int = typer.Option(4, "--seeds", help="Independent repeats, combined by the geometric mean."),
+    plot: Path = typer.Option(Path("runs/bench/compounding.png"), "--plot", help="Log-log plot of cost vs T."),
+    seed: int = typer.Option(0, "--seed"),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Total cost vs horizon for BC and DAgger at matched expert labels on ``track``, with fitted exponents."""
+    from ilkit.bench.compounding import CompoundingConfig, run_compounding, save_plot
+    from ilkit.eval.report import table
+
+    if noise < 0 or seeds < 1:
+        raise IlkitError(f"bench compounding: --noise must be >= 0 and --seeds >= 1, got {noise}, {seeds}")
+    res = run_compounding(CompoundingConfig(horizons=parse_list(horizons, int, "--horizons"), steps=steps, noise=noise, seeds=seeds, seed=seed))
+    save_plot(res, plot)
+    e, p, ps = res["exponents"], res["pass"], res["exponents_per_seed"]
+    text = table(res["rows"], ["method", "horizon", "cost", "expert_labels"]) + (
+        f"\nexponent bc {e['bc']:.2f} (target >= 1.6: {'PASS' if p['bc'] else 'FAIL'}), "
+        f"dagger {e['dagger']:.2f} (target <= 1.3: {'PASS' if p['dagger'] else 'FAIL'}); plot {plot}"
+        f"\nper repeat: bc {', '.join(f'{x:.2f}' for x in ps['bc'])}; dagger {', '.join(f'{x:.2f}' for x in ps['dagger'])}")
+    _out({"bench": "compounding", "rows": res["rows"], "exponents": e, "exponents_per_seed": ps, "noise": res["noise"], "pass": p,
+          "plot": str(plot)}, json_out, text)
+
+
+@bench_app.command("dagger")
+def bench_dagger(
+    envs: str = typer.Option("fork,lunarlander,metaworld/reach-v3", "--envs", help="Comma-separated ENV names (names that do not resolve are skipped)."),
+    quick: bool = typer.Option(False, "--quick", help="Tiny sizes (a smoke run, not a measurement)."),
+    policy: str = typer.Option("mse", "--policy", help="Head name for every method."),
+    bc_demos: str = typer.Option("5,10,20,40,80", "--bc-demos", help="Comma-separated demo counts of the BC curve."),
+    init_demos: int = typer.Option(5, "--init-demos", help="Demonstrations DAgger and HG-DAgger start from."),
+    rounds: int = typer.Option(4, "--rounds", help="DAgger / HG-DAgger rounds after round 0."),
+    per_round: int = typer.Option(5, "--per-round", help="Learner rollouts per round."),
+    steps: int = typer.Option(1500, "--steps", help="Training steps of every fit."),
+    hidden: int = typer.Option(128, "--hidden"),
+    depth: int = typer.Option(2, "--depth"),
+    eval_episodes: int = typer.Option(40, "--eval-episodes", help="Evaluation episodes per row (seeds 1000..)."),
+    tau: float = typer.Option(0.3, "--tau", help="HG-DAgger auto gate: take over when |a_learner - a_expert| > tau."),
+    metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
+    seed: int = typer.Option(0, "--seed"),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5."""
+    from ilkit.bench.dagger import BenchConfig, run_bench
+    from ilkit.eval.report import table
+
+    demos = parse_list(bc_demos, int, "--bc-demos")
+    cfg = BenchConfig.quick(seed) if quick else BenchConfig(
+        seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
+        hidden=hidden, depth=depth, eval_episodes=eval_episodes, tau=tau, metaworld_obs=metaworld_obs)
+    rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
+    cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
+    lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
+    _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped}, json_out, "\n".join(lines))
+
+
+@bench_app.command("suite")
+def bench_suite(
+    tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated (default: the 5 Meta-World tasks and lunarlander)."),
+    demos: int = typer.Option(10, "--demos", help="Expert demos per task."),
+    policy: str = typer.Option("mse", "--policy", help="Head for continuous-action tasks."),
+    discrete_policy: str = typer.Option("categorical", "--discrete-policy", help="Head for discrete-action tasks (lunarlander)."),
+    steps: int = typer.Option(2000, "--steps", help="Training steps per task."),
+    batch_size: int = typer.Option(256, "--batch-size"),
+    chunk: int = typer.Option(1, "--chunk", help="Actions per prediction (k)."),
+    n_obs: int = typer.Option(1, "--n-obs", help="Observation history length."),
+    hidden: int = typer.Option(256, "--hidden"),
+    depth: int = typer.Option(3, "--depth"),
+    lr: float = typer.Option(1e-3, "--lr"),
+    obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on normalized observations in training."),
+    metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full (the 39 numbers) or relative (offsets only; see the Meta-World adapter)."),
+    execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
+    episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
+    num_envs: int = typer.Option(1, "--num-envs", help="Evaluation envs in parallel (one process each when > 1)."),
+    seed: int = typer.Option(0, "--seed"),
+    ensemble: int = typer.Option(1, "--ensemble", help="Members per task (seeds seed..seed+N-1), acting as one policy; train_seconds adds them up."),
+    out: Path = typer.Option(Path("runs/bench-suite"), "--out", help="Demos and checkpoints (demos are reused)."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Collect demos, train and evaluate per task against the expert on the same seeds; targets pass/fail."""
+    from ilkit.bench.suite import DEFAULT_TASKS, SuiteConfig, run_suite
+
+    names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or list(DEFAULT_TASKS)
+    cfg = SuiteConfig(tasks=names, demos=demos, policy=policy, discrete_policy=discrete_policy, steps=steps,
+                      batch_size=batch_size, chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, lr=lr, obs_noise=obs_noise, execute=execute,
+                      metaworld_obs=metaworld_obs, episodes=episodes, num_envs=num_envs, seed=seed, ensemble=ensemble, out=str(out))
+    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
+    _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
+
+
+@bench_app.command("multimodal")
+def bench_multimodal(
+    out: Path = typer.Option(Path("runs/bench-multimodal"), "--out", help="Demos, runs, results.json and figures go here."),
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads (default: all continuous + categorical)."),
+    demos: int = typer.Option(100, "--demos", help="Expert episodes per env."),
+    steps: int = typer.Option(3000, "--steps", help="Training steps per head (the same for all)."),
+    chunk: int = typer.Option(8, "--chunk", help="Chunk length k for every head."),
+    episodes: int = typer.Option(100, "--episodes", help="Evaluation episodes per head."),
+    head_kwargs: Optional[list[str]] = typer.Option(None, "--head-kwargs", help="HEAD:key=value, options of one head (repeatable)."),
+    seed: int = typer.Option(0, "--seed"),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+) -> None:
+    """Every head on fork / fork-discrete: success, collisions, left/right split, speed, size, targets."""
+    from ilkit.bench.multimodal import MultimodalConfig, format_report, run_multimodal
+    from ilkit.envs.registry import parse_env_kwargs
+
+    per_head: dict[str, dict] = {}
+    for item in head_kwargs or []:
+        head, sep, kv = item.partition(":")
+        if not sep or not head or "=" not in kv:
+            raise IlkitError(f"--head-kwargs {item!r}: expected HEAD:key=value, e.g. ar:bins=64")
+        per_head.setdefault(head, {}).update(parse_env_kwargs([kv], "--head-kwargs"))
+    cfg = MultimodalConfig(demos=demos, steps=steps, chunk=chunk, episodes=episodes, seed=seed, head_kwargs=per_head,
+                           **({"heads": parse_list(heads, str, "--heads")} if heads else {}))
+    result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
+    _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))
