@@ -73,6 +73,10 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
         (["bench", "suite", "--tasks", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
         (["bench", "dagger", "--envs", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
+        (["bench", "dagger", "--envs", "fork", "--methods", "dagger,bc"], "--methods dagger,bc: choose from dagger, hg-dagger"),
+        (["bench", "dagger", "--envs", "fork", "--rollout-steps", "0"], "--rollout-steps 0"),
+        (["bench", "dagger", "--envs", "fork", "--beta", "linear:0"], "--beta 'linear:0'"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--rollout-steps", "0"], "--rollout-steps must be >= 1"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
     ],
 )
@@ -104,8 +108,10 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     run = tmp_path / "dg"
     common = ["--steps", "20", "--batch-size", "32", "--hidden", "16", "--depth", "1", "--eval-episodes", "2", "--env-kwargs", "horizon=15"]
     out = last_json(ilkit("dagger", "track", "--expert", "scripted", "--policy", "mse", "--rounds", "1", "--out", str(run), "--demos", "2",
-                          "--episodes-per-round", "2", "--beta", "linear:2", "--sampler", "balanced:0.5", "--json", *common))
+                          "--episodes-per-round", "2", "--beta", "linear:2", "--sampler", "balanced:0.5", "--rollout-steps", "10",
+                          "--json", *common))
     assert [r["round"] for r in out["rounds"]] == [0, 1] and out["rounds"][1]["beta"] == 0.5
+    assert out["rounds"][1]["rollout_steps"] == 20  # 2 rollouts cut at 10 of the horizon's 15
     more = last_json(ilkit("dagger", "--resume", str(run), "--rounds", "2", "--json"))
     assert [r["round"] for r in more["rounds"]] == [0, 1, 2]
     again = ilkit("dagger", "track", "--rounds", "1", "--out", str(run), ok=False)

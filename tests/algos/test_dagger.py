@@ -110,6 +110,26 @@ def test_dagger_round_labels_are_the_experts_at_visited_states(tmp_path):
     assert len((tmp_path / "run" / "rounds.csv").read_text().splitlines()) == 3
 
 
+def episode_length(env):
+    env.reset(seed=0)
+    for t in range(1, 1000):
+        _, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        if term or trunc:
+            return t
+
+
+def test_rollout_steps_caps_learner_rollouts_but_not_evaluation(tmp_path):
+    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, rollout_steps=6, **TINY)
+    rows = DaggerRun(cfg, tmp_path / "run").run()
+    roll = Dataset(tmp_path / "run" / "rollouts")
+    assert [m.length for m in roll.episodes] == [6, 6] and all(ep.truncated[-1] for ep in roll.iter_episodes())
+    assert rows[1]["correction_labels"] == 12 and rows[1]["rollout_steps"] == 12
+    run = DaggerRun(cfg, tmp_path / "run")
+    assert [episode_length(run._rollout_env()), episode_length(make_env("track", horizon=15))] == [6, 15]
+    with pytest.raises(IlkitError, match="--rollout-steps"):
+        DaggerConfig(env="track", rollout_steps=0)
+
+
 class Kill(Exception):
     pass
 

@@ -5,6 +5,8 @@ import pytest
 
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
 from ilkit.bench.dagger import BenchConfig, labels_to_reach, resolvable, run_bench, verdicts
+from ilkit.data import Dataset
+from ilkit.errors import IlkitError
 
 
 def test_fit_exponent_recovers_power_laws():
@@ -55,3 +57,16 @@ def test_bench_dagger_quick_rows_have_the_issue_keys(tmp_path):
     assert {(r["method"], r["sampler"]) for r in rows} == {("bc", "uniform"), ("dagger", "uniform"), ("dagger", "balanced:0.5"),
                                                             ("hg-dagger", "uniform"), ("hg-dagger", "balanced:0.5")}
     assert all(r["expert_success_rate"] == 1.0 for r in rows)
+
+
+def test_bench_dagger_methods_and_rollout_cap(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.rollout_steps = {"horizon": 10}, ("hg-dagger",), 4
+    rows, verdict, _ = run_bench(["track"], cfg, tmp_path)
+    assert {r["method"] for r in rows} == {"bc", "hg-dagger"} and [v["method"] for v in verdict] == ["hg-dagger"] * 2
+    lengths = {m.length for m in Dataset(tmp_path / "track" / "hg-dagger-uniform" / "rollouts").episodes}
+    assert lengths == {4}  # cut at --rollout-steps, where the env's horizon is 10
+    for bad in (dict(methods=("bc",)), dict(methods=()), dict(rollout_steps=0)):
+        with pytest.raises(IlkitError, match="--methods|--rollout-steps"):
+            BenchConfig(**bad)
+

@@ -20,6 +20,25 @@ def test_expert_succeeds_and_splits_sides(name):
     assert 0.35 <= report.left_fraction <= 0.65 and report.left_fraction + report.right_fraction == pytest.approx(1)
 
 
+def test_expert_labels_follow_a_learner_that_committed_to_the_other_side():
+    from ilkit.envs.experts import ForkExpert
+
+    def label(side, x, heading, y=4.0):  # obstacle at (0, 5): y = 4 is inside the swing
+        expert = ForkExpert(make_env("fork"))
+        expert.side = side
+        return expert.steering(np.array([x, y, heading, 1.0, -x, 5.0 - y]))
+
+    # Centred and straight: the state is ambiguous and the label follows the episode's side (two modes).
+    assert label(-1.0, 0.0, 0.0) < -0.5 and label(1.0, 0.0, 0.0) > 0.5
+    # Left of centre and heading left: both sides' labels steer left (one mode), and mirrored.
+    assert label(-1.0, -0.05, -0.3) < -0.5 and label(1.0, -0.05, -0.3) < -0.5
+    assert label(-1.0, 0.05, 0.3) > 0.5 and label(1.0, 0.05, 0.3) > 0.5
+    # Heading back toward the centre while on its own side's half (as the expert does after passing) keeps the side.
+    assert label(1.0, 0.2, -0.3, y=5.2) > 0.5 and label(-1.0, -0.2, 0.3, y=5.2) < -0.5
+    # Before the swing, a heading is corrected toward the centre line whatever the side.
+    assert label(1.0, -0.05, -0.3, y=2.0) == label(-1.0, -0.05, -0.3, y=2.0)
+
+
 def test_seeding_is_reproducible():
     env = make_env("fork")
     a, _ = env.reset(seed=5)

@@ -93,6 +93,9 @@ class DaggerConfig:
     """Auto gate: safe, agreeing steps before handing control back."""
     pre_steps: int = 5
     """Learner steps before an intervention tagged ``pre_intervention``."""
+    rollout_steps: int | None = None
+    """Cap on the steps of each learner rollout (None: the env's own limit); evaluation is never capped.
+    A rollout that has not ended by then is truncated, so a stalled learner costs at most this many labels."""
     steps: int = 2000
     batch_size: int = 256
     lr: float = 1e-3
@@ -117,6 +120,8 @@ class DaggerConfig:
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
         if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
             raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
+        if self.rollout_steps is not None and self.rollout_steps < 1:
+            raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:
             raise IlkitError("--demos must be >= 1 (or give --data DIR)")
 
@@ -310,6 +315,11 @@ class DaggerRun:
             return MixtureAgent(learner, expert, beta)
         return make_agent
 
+    def _rollout_env(self) -> gym.Env:
+        """An env for learner rollouts: the evaluation env, truncated after ``rollout_steps`` when set."""
+        env = make_env(self.cfg.env, **self.cfg.env_kwargs)
+        return env if self.cfg.rollout_steps is None else gym.wrappers.TimeLimit(env, self.cfg.rollout_steps)
+
     def evaluate(self, policy: Policy) -> dict[str, float]:
         """The learner alone on the eval seeds, with the expert watching (labels only, never acting)."""
         cfg = self.cfg
@@ -359,7 +369,7 @@ class DaggerRun:
                         self.on_rollout(st)
 
                 if todo:
-                    run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(prev, beta), todo,
+                    run_episodes(self._rollout_env, self._agents(prev, beta), todo,
                                  num_envs=cfg.num_envs, on_episode=on_episode)
                 policy = self.fit(self.training_steps(demos, corr, roll, r), prev, r)
             ev = self.evaluate(policy)

@@ -1,8 +1,8 @@
 """``ilkit bench dagger``: success and return vs expert labels for BC, DAgger and HG-DAgger.
 
 Per env: the expert on the evaluation seeds; BC trained on more and more demonstrations; DAgger
-(beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with the
-``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels the
+(by default beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with
+the ``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels the
 policy was trained on (demonstration steps + correction steps).
 
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger import DaggerConfig, DaggerRun
+from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule
 from ilkit.bench.suite import METAWORLD_OBS, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
@@ -27,6 +27,7 @@ from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
 
 SAMPLERS = ("uniform", "balanced:0.5")
+METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
 FRACTION = 0.95
 
 
@@ -44,6 +45,12 @@ class BenchConfig:
     depth: int = 2
     eval_episodes: int = 40
     tau: float = 0.3
+    rollout_steps: int | None = None
+    """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
+    beta: str = "constant:0"
+    """Plain DAgger's beta schedule (``ilkit dagger --beta``); HG-DAgger's gate decides instead."""
+    methods: Sequence[str] = ("dagger", "hg-dagger")
+    """Which interactive methods to run (BC always runs: the verdicts compare against it)."""
     seed: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Options passed to every env (e.g. a short ``horizon`` for track in tests)."""
@@ -56,6 +63,11 @@ class BenchConfig:
         bad = [f"{k} {v}" for k, v in counts.items() if v < 1]
         bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
+        bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
+        beta_schedule(self.beta)
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
         if bad or not self.bc_demos:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
@@ -97,11 +109,13 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
                      "expert_labels": sum(m.length for m in ds.episodes[:n]), "success_rate": rep.success_rate, "mean_return": rep.mean_return})
     init = root / "init"
     collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
-    for method, gate in (("dagger", "none"), ("hg-dagger", "auto")):
+    for method in cfg.methods:
+        gate = METHODS[method]
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
-                                beta="constant:0", gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
+                                beta=cfg.beta, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, rollout_steps=cfg.rollout_steps, seed=cfg.seed,
+                                env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              "expert_labels": r["expert_labels"], "success_rate": r["success_rate"], "mean_return": r["mean_return"]})
@@ -131,7 +145,7 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         bc = [r for r in er if r["method"] == "bc"]
         bc_need = labels_to_reach(bc, use_success)
         budget = bc_need if bc_need is not None else max(r["expert_labels"] for r in bc)
-        for method in ("dagger", "hg-dagger"):
+        for method in dict.fromkeys(r["method"] for r in er if r["method"] != "bc"):
             for sampler in SAMPLERS:
                 curve = [r for r in er if r["method"] == method and r["sampler"] == sampler]
                 need = labels_to_reach(curve, use_success)

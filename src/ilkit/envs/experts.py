@@ -31,8 +31,11 @@ class ForkExpert:
     It decides late: it drives straight at the obstacle until ``DECIDE`` units before it, then swerves
     at full steering. States before that point are the same for both sides, and the time left leaves
     no room for a policy that hesitates (averages the two sides) for more than a step or two.
-    If the car is already clearly on the other side (a learner's state, as DAgger visits), the expert
-    follows that side instead of crossing the obstacle's path: its labels stay consistent with one mode.
+    If the car is already committed to the other side (a learner's state, as DAgger visits), the
+    expert follows that side instead of crossing the obstacle's path. Committed means clearly beside
+    the obstacle on that side, or, within the swing, on that side's half of the road and heading that
+    way by more than ``COMMIT_HEADING``. Its labels then stay consistent with one mode, as its own demos
+    are. Its own rollouts reach the swing heading straight, so the heading rule never fires there.
     """
 
     name = "fork-scripted"
@@ -40,6 +43,7 @@ class ForkExpert:
     interface = "scripted"
     DECIDE = 1.45
     MAX_HEADING = 1.2
+    COMMIT_HEADING = 0.1
 
     def __init__(self, env: Any, noise: float = 0.05, clearance: float = 1.0) -> None:
         base = env.unwrapped
@@ -57,9 +61,12 @@ class ForkExpert:
         """The noiseless continuous steering command for one observation."""
         x, y, heading, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
         ox, oy = x + dx, y + dy
-        if dy > -0.5 and (x - ox) * self.side < -0.3:
+        in_swing = y >= oy - self.DECIDE
+        beside_other = (x - ox) * self.side < -0.3
+        turning_other = in_swing and (x - ox) * self.side < 0 and heading * self.side < -self.COMMIT_HEADING
+        if dy > -0.5 and (beside_other or turning_other):
             self.side = -self.side  # already committed to the other side: follow it
-        swing = float(y >= oy - self.DECIDE) * np.clip((oy + 1.5 - y) / 1.0, 0.0, 1.0)
+        swing = float(in_swing) * np.clip((oy + 1.5 - y) / 1.0, 0.0, 1.0)
         target = (ox + self.side * self.clearance) * swing
         heading_wanted = np.clip(3.0 * (target - x), -self.MAX_HEADING, self.MAX_HEADING)
         return float(np.clip(4.0 * (heading_wanted - heading), -1.0, 1.0))
