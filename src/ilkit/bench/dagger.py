@@ -2,8 +2,8 @@
 
 Per env: the expert on the evaluation seeds; BC trained on more and more demonstrations; DAgger
 (by default beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with
-the ``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels the
-policy was trained on (demonstration steps + correction steps).
+the ``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels
+the policy was trained on (demonstration steps + correction steps).
 
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
 success signal) with at most half the labels BC needs. When BC never reaches it, BC needs more than
@@ -19,7 +19,7 @@ from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
 from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule
-from ilkit.bench.suite import METAWORLD_OBS, metaworld_view
+from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.envs.registry import env_spec, make_env
@@ -71,8 +71,7 @@ class BenchConfig:
         if bad or not self.bc_demos:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
-        if self.metaworld_obs not in METAWORLD_OBS:
-            raise IlkitError(f"--metaworld-obs must be one of {', '.join(METAWORLD_OBS)}, got {self.metaworld_obs!r}")
+        check_metaworld_obs(self.metaworld_obs)
 
     @classmethod
     def quick(cls, seed: int = 0) -> "BenchConfig":

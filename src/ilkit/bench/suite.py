@@ -82,12 +82,17 @@ class SuiteConfig:
     def __post_init__(self) -> None:
         if self.demos < 1 or self.episodes < 1 or self.steps < 1 or self.num_envs < 1 or self.ensemble < 1:
             raise IlkitError("--demos, --episodes, --steps, --num-envs and --ensemble must be >= 1")
-        if self.metaworld_obs not in METAWORLD_OBS:
-            raise IlkitError(f"--metaworld-obs must be one of {', '.join(METAWORLD_OBS)}, got {self.metaworld_obs!r}")
+        check_metaworld_obs(self.metaworld_obs)
 
 
 def _slug(env: str) -> str:
     return env.replace("/", "-")
+
+
+def check_metaworld_obs(mode: str) -> None:
+    """A one-line error unless ``mode`` is a ``--metaworld-obs`` value."""
+    if mode not in METAWORLD_OBS:
+        raise IlkitError(f"--metaworld-obs must be one of {', '.join(METAWORLD_OBS)}, got {mode!r}")
 
 
 def metaworld_view(env: str, mode: str) -> tuple[dict[str, Any], list[int] | None]:

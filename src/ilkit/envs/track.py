@@ -15,15 +15,16 @@ Reward: -e[t+1]^2 per step (the tracking cost); the episode lasts exactly ``hori
 and succeeds when |e| stayed within the lane (``LANE``) the whole way.
 
 Why compounding shows up here: the expert is exact, starts on the centre line and stays on it, so
-every state it demonstrates has e = 0. A learner trained on those states learns the feed-forward part
-(a = c) with some per-step error eps (a finite network fitted on finite data), but has never seen
-e != 0: nothing taught it to steer back (ilkit's normalizer keeps a dimension its data never varies
-as a constant, so BC does not read e at all). Its errors add up, e grows with t, and the total cost grows faster than T. A learner
-trained on its own states (DAgger) is shown the correction -K e and keeps e bounded, so its cost grows
-like T. With ``noise > 0`` the picture is the textbook one: a learner that does not steer back lets e
-do a random walk (cost ~ T^2 sigma^2), one that does keeps e stationary (cost ~ T sigma^2). (Noisy
-demonstrations or random start offsets would show BC some corrections; that is the DART remedy,
-``ilkit collect --action-noise``, deliberately not used by the compounding bench.)
+every state it demonstrates has e = 0. A learner trained on those states learns the feed-forward
+part (a = c) with some per-step error eps (a finite network fitted on finite data), but has never
+seen e != 0: nothing taught it to steer back (ilkit's normalizer keeps a dimension its data never
+varies as a constant, so BC does not read e at all). Its errors add up, e grows with t, and the
+total cost grows faster than T. A learner trained on its own states (DAgger) is shown the correction
+-K e and keeps e bounded, so its cost grows like T. With ``noise > 0`` the picture is the textbook
+one: a learner that does not steer back lets e do a random walk (cost ~ T^2 sigma^2), one that does
+keeps e stationary (cost ~ T sigma^2). (Noisy demonstrations or random start offsets would show BC
+some corrections; that is the DART remedy, ``ilkit collect --action-noise``, deliberately not used
+by the compounding bench.)
 """
 
 from __future__ import annotations
