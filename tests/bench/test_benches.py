@@ -1,12 +1,13 @@
 """Bench helpers: exponent fits, target verdicts, env filtering, and a smoke run of bench dagger."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
-from ilkit.bench.dagger import BenchConfig, labels_to_reach, resolvable, run_bench, verdicts
+from ilkit.bench.dagger import REPEAT_STRIDE, BenchConfig, labels_to_reach, mean_rows, resolvable, run_bench, verdicts
 from ilkit.data import Dataset
 from ilkit.errors import IlkitError
 
@@ -39,10 +40,16 @@ def test_verdicts_compare_labels_to_reach_95_percent():
     rows += [row("dagger", "uniform", 100, 0.6), row("dagger", "uniform", 200, 0.97)]  # 200 <= 400/2: pass
     rows += [row("dagger", "balanced:0.5", 300, 0.99)]  # 300 > 200: fail
     rows += [row("hg-dagger", s, 150, 0.5) for s in ("uniform", "balanced:0.5")]  # never: fail
+    rows += [{**row("hg-dagger", "uniform", 90, 1.0), "round": 0}]  # round 0 is BC on the starting demos: not credited
     assert labels_to_reach([r for r in rows if r["method"] == "bc"], True) == 400
     got = {(v["method"], v["sampler"]): v["pass"] for v in verdicts(rows)}
     assert got == {("dagger", "uniform"): True, ("dagger", "balanced:0.5"): False,
                    ("hg-dagger", "uniform"): False, ("hg-dagger", "balanced:0.5"): False}
+    # Without a success signal, every curve is measured on one scale: from the env's worst return to the expert's.
+    ret = [{**r, "expert_success_rate": 0.0, "mean_return": r["success_rate"]} for r in rows]
+    ret += [{**row("dagger", "uniform", 50, 0.0), "round": 1, "expert_success_rate": 0.0, "mean_return": -9.0}]
+    got = {(v["method"], v["sampler"]): (v["pass"], v["labels"]) for v in verdicts(ret)}
+    assert got[("dagger", "uniform")] == (False, 100) and got[("hg-dagger", "uniform")] == (False, 150)  # BC needs 100 here
 
 
 def test_unresolvable_envs_are_skipped():
@@ -74,3 +81,48 @@ def test_bench_dagger_methods_rollout_cap_and_beta(tmp_path):
         with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta"):
             BenchConfig(**bad)
 
+
+
+def test_bench_dagger_chunk_and_executor_reach_every_policy(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.chunk, cfg.execute = {"horizon": 10}, ("hg-dagger",), 3, "receding:2"
+    run_bench(["track"], cfg, tmp_path)
+    run = tmp_path / "track" / "hg-dagger-uniform"
+    saved_run = json.loads((run / "dagger.json").read_text())
+    assert (saved_run["chunk"], saved_run["execute"]) == (3, "receding:2")
+    for policy_dir in (run, run / "round_000"):
+        saved = json.loads((policy_dir / "config.json").read_text())["policy"]
+        assert (saved["chunk"], saved["execute"]) == (3, "receding:2")
+    for bad in (dict(chunk=0), dict(chunk=2, execute="receding:5"), dict(execute="sometimes")):
+        with pytest.raises(IlkitError, match="--chunk|--execute"):
+            BenchConfig(**bad)
+
+
+def test_bench_dagger_repeats_average_seeds_and_keep_each_seed(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.repeats = {"horizon": 10}, ("dagger",), 2
+    rows, verdict, _ = run_bench(["track"], cfg, tmp_path)
+    single, _, _ = run_bench(["track"], replace(cfg, repeats=1, seed=REPEAT_STRIDE), tmp_path / "alone")
+    assert len(rows) == len(single) and all(len(r["runs"]) == 2 for r in rows)
+    for row, one in zip(rows, single):  # the second repeat is the same as running its seed alone
+        assert row["runs"][1] == {"seed": REPEAT_STRIDE, **{k: one[k] for k in ("expert_labels", "success_rate", "mean_return")}}
+        assert row["success_rate"] == pytest.approx((row["runs"][0]["success_rate"] + one["success_rate"]) / 2)
+    assert (tmp_path / "track" / "seed0" / "dagger-uniform" / "rounds.jsonl").exists()
+    episode_seeds = [{m.seed for d in ("demos", "init") for m in Dataset(tmp_path / "track" / f"seed{s}" / d).episodes}
+                     for s in (0, REPEAT_STRIDE)]
+    assert not episode_seeds[0] & episode_seeds[1]  # independent repeats: no demo episode in common
+    assert all(len(v["per_seed"]) == 2 and "(per seed: " in v["line"] for v in verdict)
+    with pytest.raises(IlkitError, match="--repeats 0"):
+        BenchConfig(repeats=0)
+
+
+def test_mean_rows_average_row_by_row():
+    def row(labels, success):
+        return {"env": "e", "method": "bc", "sampler": "uniform", "expert_labels": labels, "success_rate": success,
+                "mean_return": 10 * success, "expert_success_rate": 1.0, "expert_mean_return": 10.0}
+    got = mean_rows([[row(100, 0.5), row(200, 1.0)], [row(101, 0.7), row(210, 0.9)]], [3, 4])
+    assert [(r["expert_labels"], r["success_rate"]) for r in got] == [(100, pytest.approx(0.6)), (205, pytest.approx(0.95))]
+    assert got[0]["runs"] == [{"seed": 3, "expert_labels": 100, "success_rate": 0.5, "mean_return": 5.0},
+                              {"seed": 4, "expert_labels": 101, "success_rate": 0.7, "mean_return": 7.0}]
+    with pytest.raises(ValueError):  # runs on different grids cannot be averaged
+        mean_rows([[row(1, 0.1)], [row(1, 0.1), row(2, 0.2)]], [0, 1])

@@ -92,6 +92,8 @@ def bench_dagger(
     steps: int = typer.Option(1500, "--steps", help="Training steps of every fit."),
     hidden: int = typer.Option(128, "--hidden"),
     depth: int = typer.Option(2, "--depth"),
+    chunk: int = typer.Option(1, "--chunk", help="Action chunk length of every policy."),
+    execute: str = typer.Option("open-loop", "--execute", help="Executor of every policy: open-loop, receding:M, ensemble:m, blend:M."),
     eval_episodes: int = typer.Option(40, "--eval-episodes", help="Evaluation episodes per row (seeds 1000..)."),
     tau: float = typer.Option(0.3, "--tau", help="HG-DAgger auto gate: take over when |a_learner - a_expert| > tau."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
@@ -99,6 +101,7 @@ def bench_dagger(
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
     beta: str = typer.Option("constant:0", "--beta", help="Plain DAgger's beta schedule (as in ilkit dagger)."),
     seed: int = typer.Option(0, "--seed"),
+    repeats: int = typer.Option(1, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows and verdicts use their means."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5."""
@@ -108,8 +111,8 @@ def bench_dagger(
     demos = parse_list(bc_demos, int, "--bc-demos")
     cfg = BenchConfig.quick(seed) if quick else BenchConfig(
         seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
-        hidden=hidden, depth=depth, eval_episodes=eval_episodes, tau=tau, metaworld_obs=metaworld_obs,
-        rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta)
+        hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, metaworld_obs=metaworld_obs,
+        rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, repeats=repeats)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]

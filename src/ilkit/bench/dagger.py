@@ -8,12 +8,13 @@ the policy was trained on (demonstration steps + correction steps).
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
 success signal) with at most half the labels BC needs. When BC never reaches it, BC needs more than
 its largest budget L, and a method passes only if it gets there within L / 2 (a conservative test).
+A method's round 0 is BC on its starting demos, so it is credited only from round 1 on.
 """
 
 from __future__ import annotations
 
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -25,10 +26,14 @@ from ilkit.data.dataset import Dataset
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
+from ilkit.execute.executors import make_executor
 
 SAMPLERS = ("uniform", "balanced:0.5")
 METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
 FRACTION = 0.95
+REPEAT_STRIDE = 1_000_000
+"""Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
+..., rollouts from s + 100000 + ...), so repeats are spaced apart to be independent."""
 
 
 @dataclass
@@ -43,6 +48,10 @@ class BenchConfig:
     steps: int = 1500
     hidden: int = 128
     depth: int = 2
+    chunk: int = 1
+    """Action chunk length of every policy (BC, DAgger, HG-DAgger alike)."""
+    execute: str = "open-loop"
+    """Executor of every policy's chunks, in rollouts and evaluation (``ilkit train --execute``)."""
     eval_episodes: int = 40
     tau: float = 0.3
     rollout_steps: int | None = None
@@ -52,13 +61,16 @@ class BenchConfig:
     methods: Sequence[str] = ("dagger", "hg-dagger")
     """Which interactive methods to run (BC always runs: the verdicts compare against it)."""
     seed: int = 0
+    repeats: int = 1
+    """Independent runs per curve, at seeds seed + REPEAT_STRIDE * r (their demos, rollouts and training
+    seeds never overlap); rows are their means."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Options passed to every env (e.g. a short ``horizon`` for track in tests)."""
     metaworld_obs: str = "full"
     """What Meta-World policies read: ``full`` or ``relative`` (as in ``ilkit bench suite``)."""
 
     def __post_init__(self) -> None:
-        counts = {"--init-demos": self.init_demos, "--per-round": self.per_round, "--steps": self.steps,
+        counts = {"--repeats": self.repeats, "--init-demos": self.init_demos, "--per-round": self.per_round, "--steps": self.steps,
                   "--hidden": self.hidden, "--depth": self.depth, "--eval-episodes": self.eval_episodes}
         bad = [f"{k} {v}" for k, v in counts.items() if v < 1]
         bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
@@ -72,6 +84,12 @@ class BenchConfig:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
         check_metaworld_obs(self.metaworld_obs)
+        if self.chunk < 1:
+            raise IlkitError(f"bench dagger: --chunk {self.chunk}: use a chunk length >= 1")
+        try:
+            make_executor(self.execute, self.chunk)
+        except IlkitError as e:
+            raise IlkitError(f"bench dagger: --execute {self.execute}: {e}") from None
 
     @classmethod
     def quick(cls, seed: int = 0) -> "BenchConfig":
@@ -102,7 +120,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed, progress=False)
     for n in cfg.bc_demos:
         pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
-                                  obs_dims=obs_dims)
+                                  chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)
         rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
         rows.append({**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
                      "expert_labels": sum(m.length for m in ds.episodes[:n]), "success_rate": rep.success_rate, "mean_return": rep.mean_return})
@@ -113,22 +131,48 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, rollout_steps=cfg.rollout_steps, seed=cfg.seed,
-                                env_kwargs=kw, obs_dims=obs_dims)
+                                chunk=cfg.chunk, execute=cfg.execute, eval_episodes=cfg.eval_episodes, tau=cfg.tau,
+                                rollout_steps=cfg.rollout_steps, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              "expert_labels": r["expert_labels"], "success_rate": r["success_rate"], "mean_return": r["mean_return"]})
     return rows
 
 
-def labels_to_reach(rows: list[dict[str, Any]], use_success: bool) -> int | None:
-    """Fewest expert labels at which a curve reaches FRACTION of the expert (None: never)."""
+def run_repeats(env: str, cfg: BenchConfig, root: Path) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
+    """One env's rows averaged over ``cfg.repeats`` seeds, and each seed's own rows."""
+    if cfg.repeats == 1:
+        rows = run_env(env, cfg, root)
+        return rows, [rows]
+    seeds = [cfg.seed + REPEAT_STRIDE * r for r in range(cfg.repeats)]
+    runs = [run_env(env, replace(cfg, seed=s, repeats=1), root / f"seed{s}") for s in seeds]
+    return mean_rows(runs, seeds), runs
+
+
+def mean_rows(runs: list[list[dict[str, Any]]], seeds: list[int]) -> list[dict[str, Any]]:
+    """Row i of the result is the mean of row i of every run (the runs share one grid); its ``runs``
+    list keeps each seed's own figures."""
+    averaged = ("success_rate", "mean_return", "expert_success_rate", "expert_mean_return")
+    out = []
+    for same in zip(*runs, strict=True):
+        mean = {k: sum(r[k] for r in same) / len(same) for k in averaged}
+        each = [{"seed": s, **{k: r[k] for k in ("expert_labels", "success_rate", "mean_return")}} for s, r in zip(seeds, same)]
+        out.append({**same[0], **mean, "expert_labels": round(sum(r["expert_labels"] for r in same) / len(same)), "runs": each})
+    return out
+
+
+def labels_to_reach(rows: list[dict[str, Any]], use_success: bool, lo: float | None = None) -> int | None:
+    """Fewest expert labels at which a curve reaches FRACTION of the expert (None: never).
+
+    Returns can be negative, so without a success signal "95%" is of the way from ``lo`` (default: the
+    curve's worst return) to the expert's return."""
+    if lo is None and rows:
+        lo = min(x["mean_return"] for x in rows)
     hits = []
     for r in rows:
         if use_success:
             ok = r["success_rate"] >= FRACTION * r["expert_success_rate"]
-        else:  # returns can be negative: "95% of the way" from the worst row to the expert's return
-            lo = min(x["mean_return"] for x in rows)
+        else:
             ok = r["mean_return"] - lo >= FRACTION * (r["expert_mean_return"] - lo)
         if ok:
             hits.append(r["expert_labels"])
@@ -141,13 +185,14 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for env in dict.fromkeys(r["env"] for r in rows):
         er = [r for r in rows if r["env"] == env]
         use_success = er[0]["expert_success_rate"] > 0
+        lo = min(r["mean_return"] for r in er)  # one scale for every curve of the env
         bc = [r for r in er if r["method"] == "bc"]
-        bc_need = labels_to_reach(bc, use_success)
+        bc_need = labels_to_reach(bc, use_success, lo)
         budget = bc_need if bc_need is not None else max(r["expert_labels"] for r in bc)
         for method in dict.fromkeys(r["method"] for r in er if r["method"] != "bc"):
             for sampler in SAMPLERS:
-                curve = [r for r in er if r["method"] == method and r["sampler"] == sampler]
-                need = labels_to_reach(curve, use_success)
+                curve = [r for r in er if r["method"] == method and r["sampler"] == sampler and r.get("round") != 0]
+                need = labels_to_reach(curve, use_success, lo)
                 ok = need is not None and need <= budget / 2
                 bc_txt = f"BC needs {bc_need}" if bc_need is not None else f"BC never reached it within {budget}"
                 out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need, "pass": ok,
@@ -165,10 +210,24 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
     tmp = tempfile.TemporaryDirectory() if workdir is None else None
     root = Path(tmp.name if tmp else workdir)
     rows: list[dict[str, Any]] = []
+    targets: list[dict[str, Any]] = []
     for env in use:
-        rows += run_env(env, cfg, root / env.replace("/", "_"))
+        mean, runs = run_repeats(env, cfg, root / env.replace("/", "_"))
+        rows += mean
+        targets += with_seed_verdicts(verdicts(mean), [verdicts(r) for r in runs] if cfg.repeats > 1 else [])
     if tmp is not None:
         tmp.cleanup()
-    return rows, verdicts(rows), skipped
+    return rows, targets, skipped
+
+
+def with_seed_verdicts(mean: list[dict[str, Any]], per_seed: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """Adds each seed's own pass/fail (``per_seed``) to the verdicts on the mean curves."""
+    if not per_seed:
+        return mean
+    out = []
+    for i, v in enumerate(mean):
+        seeds = [run[i]["pass"] for run in per_seed]
+        out.append({**v, "per_seed": seeds, "line": v["line"] + f" (per seed: {', '.join('PASS' if p else 'FAIL' for p in seeds)})"})
+    return out
 
 
