@@ -37,6 +37,13 @@ def test_expert_labels_follow_a_learner_that_committed_to_the_other_side():
     assert label(1.0, 0.2, -0.3, y=5.2) > 0.5 and label(-1.0, -0.2, 0.3, y=5.2) < -0.5
     # Before the swing, a heading is corrected toward the centre line whatever the side.
     assert label(1.0, -0.05, -0.3, y=2.0) == label(-1.0, -0.05, -0.3, y=2.0)
+    assert label(1.0, -0.05, -0.3, y=2.0) > 0.5
+    # Just before the decision point (within EARLY of it), a car already swerving is let through to that side.
+    early = 5.0 - ForkExpert.DECIDE - ForkExpert.EARLY / 2
+    assert label(1.0, -0.05, -0.3, y=early) < -0.5 and label(-1.0, -0.05, -0.3, y=early) < -0.5
+    assert label(1.0, 0.05, 0.3, y=early) > 0.5 and label(-1.0, 0.05, 0.3, y=early) > 0.5
+    # ... but one driving straight there is still on the approach: no swerve yet, whatever the side.
+    assert abs(label(1.0, 0.0, 0.0, y=early)) < 0.1 and label(1.0, 0.0, 0.0, y=early) == label(-1.0, 0.0, 0.0, y=early)
 
 
 def test_seeding_is_reproducible():

@@ -34,8 +34,11 @@ class ForkExpert:
     If the car is already committed to the other side (a learner's state, as DAgger visits), the
     expert follows that side instead of crossing the obstacle's path. Committed means clearly beside
     the obstacle on that side, or, within the swing, on that side's half of the road and heading that
-    way by more than ``COMMIT_HEADING``. Its labels then stay consistent with one mode, as its own demos
-    are. Its own rollouts reach the swing heading straight, so the heading rule never fires there.
+    way by more than ``COMMIT_HEADING``. A car that starts to swerve up to ``EARLY`` before the decision
+    point (heading either way by more than ``COMMIT_HEADING``) is let through to that side, instead of
+    being steered back to the centre line until the decision point. Its labels then stay consistent with
+    one mode, as its own demos are. Its own rollouts reach the swing heading straight, so neither
+    heading rule ever fires there (its demos are the same with and without them).
     """
 
     name = "fork-scripted"
@@ -44,6 +47,7 @@ class ForkExpert:
     DECIDE = 1.45
     MAX_HEADING = 1.2
     COMMIT_HEADING = 0.1
+    EARLY = 0.6
 
     def __init__(self, env: Any, noise: float = 0.05, clearance: float = 1.0) -> None:
         base = env.unwrapped
@@ -62,6 +66,8 @@ class ForkExpert:
         x, y, heading, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
         ox, oy = x + dx, y + dy
         in_swing = y >= oy - self.DECIDE
+        if not in_swing and y >= oy - self.DECIDE - self.EARLY and abs(heading) > self.COMMIT_HEADING:
+            in_swing, self.side = True, float(np.sign(heading))  # an early swerve: let it commit to that side
         beside_other = (x - ox) * self.side < -0.3
         turning_other = in_swing and (x - ox) * self.side < 0 and heading * self.side < -self.COMMIT_HEADING
         if dy > -0.5 and (beside_other or turning_other):
