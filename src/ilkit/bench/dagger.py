@@ -3,7 +3,8 @@
 Per env: the expert on the evaluation seeds; BC trained on more and more demonstrations; DAgger
 (by default beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with
 the ``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels
-the policy was trained on (demonstration steps + correction steps).
+the policy was trained on (demonstration steps + correction steps). With ``repeats`` > 1 the whole
+run is repeated at independent seeds and every row is the mean of the repeats' rows.
 
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
 success signal) with at most half the labels BC needs. When BC never reaches it, BC needs more than
@@ -70,8 +71,8 @@ class BenchConfig:
     """What Meta-World policies read: ``full`` or ``relative`` (as in ``ilkit bench suite``)."""
 
     def __post_init__(self) -> None:
-        counts = {"--repeats": self.repeats, "--init-demos": self.init_demos, "--per-round": self.per_round, "--steps": self.steps,
-                  "--hidden": self.hidden, "--depth": self.depth, "--eval-episodes": self.eval_episodes}
+        counts = {"--repeats": self.repeats, "--init-demos": self.init_demos, "--per-round": self.per_round,
+                  "--steps": self.steps, "--hidden": self.hidden, "--depth": self.depth, "--eval-episodes": self.eval_episodes}
         bad = [f"{k} {v}" for k, v in counts.items() if v < 1]
         bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
