@@ -46,6 +46,28 @@ def test_expert_labels_follow_a_learner_that_committed_to_the_other_side():
     assert abs(label(1.0, 0.0, 0.0, y=early)) < 0.1 and label(1.0, 0.0, 0.0, y=early) == label(-1.0, 0.0, 0.0, y=early)
 
 
+def test_the_experts_own_demos_never_use_the_learner_state_rules(monkeypatch):
+    from ilkit.envs.experts import ForkExpert
+
+    def own_actions(seed):
+        env = make_env("fork")
+        expert = ForkExpert(env)
+        obs, _ = env.reset(seed=seed)
+        expert.reset(seed=seed)
+        actions, done = [], False
+        while not done:
+            a = expert.act(obs)
+            actions.append(float(a[0]))
+            obs, _, term, trunc, _ = env.step(a)
+            done = term or trunc
+        return actions
+
+    with_rules = [own_actions(s) for s in range(20)]
+    monkeypatch.setattr(ForkExpert, "EARLY", -100.0)  # the early-swerve window never opens
+    monkeypatch.setattr(ForkExpert, "COMMIT_HEADING", 100.0)  # no heading ever counts as committed
+    assert [own_actions(s) for s in range(20)] == with_rules
+
+
 def test_seeding_is_reproducible():
     env = make_env("fork")
     a, _ = env.reset(seed=5)
