@@ -82,7 +82,6 @@ def test_bench_dagger_methods_rollout_cap_and_beta(tmp_path):
             BenchConfig(**bad)
 
 
-
 def test_bench_dagger_chunk_and_executor_reach_every_policy(tmp_path):
     cfg = BenchConfig.quick()
     cfg.env_kwargs, cfg.methods, cfg.chunk, cfg.execute = {"horizon": 10}, ("hg-dagger",), 3, "receding:2"
