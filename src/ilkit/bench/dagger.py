@@ -215,15 +215,16 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
     for env in use:
         mean, runs = run_repeats(env, cfg, root / env.replace("/", "_"))
         rows += mean
-        targets += with_seed_verdicts(verdicts(mean), [verdicts(r) for r in runs] if cfg.repeats > 1 else [])
+        targets += with_seed_verdicts(verdicts(mean), [verdicts(r) for r in runs])
     if tmp is not None:
         tmp.cleanup()
     return rows, targets, skipped
 
 
 def with_seed_verdicts(mean: list[dict[str, Any]], per_seed: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """Adds each seed's own pass/fail (``per_seed``) to the verdicts on the mean curves."""
-    if not per_seed:
+    """Adds each seed's own pass/fail (``per_seed``) to the verdicts on the mean curves (a single run
+    has nothing to add: its verdicts are the mean's)."""
+    if len(per_seed) < 2:
         return mean
     out = []
     for i, v in enumerate(mean):
