@@ -15,6 +15,7 @@ from ilkit.envs.track import TrackExpert
 from ilkit.errors import IlkitError
 from ilkit.execute.mixture import MixtureAgent
 from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
+from ilkit.policies.checkpoint import load_policy
 from ilkit.policies.config import PolicyConfig
 from ilkit.policies.policy import build_policy
 
@@ -108,6 +109,22 @@ def test_dagger_round_labels_are_the_experts_at_visited_states(tmp_path):
         assert not ep.extra["expert_acted"].any()  # beta = 0: the learner executed every step
     assert (tmp_path / "run" / "success_vs_labels.png").stat().st_size > 0
     assert len((tmp_path / "run" / "rounds.csv").read_text().splitlines()) == 3
+
+
+def test_finetune_continues_the_last_rounds_policy_and_scratch_starts_afresh(tmp_path):
+    def round_weights(retrain):
+        root = tmp_path / retrain
+        DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, retrain=retrain, **TINY), root).run()
+        return [load_policy(root / f"round_{i:03d}") for i in (0, 1)]
+
+    def distance(a, b):
+        return sum(float((p - q).detach().pow(2).sum()) for p, q in zip(a.parameters(), b.parameters())) ** 0.5
+
+    fine, fresh = round_weights("finetune"), round_weights("scratch")
+    assert distance(*fine) < 0.2 * distance(*fresh)  # 20 more steps from round 0's weights vs a new init
+    # Fine-tuned weights keep round 0's input scaling; a fresh policy fits its normalizer to the grown data.
+    assert fine[1].normalizer.to_json() == fine[0].normalizer.to_json()
+    assert fresh[1].normalizer.to_json() != fresh[0].normalizer.to_json()
 
 
 def episode_length(env):

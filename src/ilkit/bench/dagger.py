@@ -59,6 +59,8 @@ class BenchConfig:
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
     """Plain DAgger's beta schedule (``ilkit dagger --beta``); HG-DAgger's gate decides instead."""
+    retrain: str = "scratch"
+    """DAgger / HG-DAgger per round: ``scratch`` (a fresh policy) or ``finetune`` (continue the last round's)."""
     methods: Sequence[str] = ("dagger", "hg-dagger")
     """Which interactive methods to run (BC always runs: the verdicts compare against it)."""
     seed: int = 0
@@ -78,6 +80,8 @@ class BenchConfig:
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
+        if self.retrain not in ("scratch", "finetune"):
+            raise IlkitError(f"bench dagger: --retrain {self.retrain}: use scratch or finetune")
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
@@ -131,7 +135,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
         gate = METHODS[method]
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
-                                beta=cfg.beta, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
+                                beta=cfg.beta, retrain=cfg.retrain, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
                                 chunk=cfg.chunk, execute=cfg.execute, eval_episodes=cfg.eval_episodes, tau=cfg.tau,
                                 rollout_steps=cfg.rollout_steps, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
