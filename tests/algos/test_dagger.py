@@ -117,14 +117,17 @@ def test_finetune_continues_the_last_rounds_policy_and_scratch_starts_afresh(tmp
         DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, retrain=retrain, **TINY), root).run()
         return [load_policy(root / f"round_{i:03d}") for i in (0, 1)]
 
-    def distance(a, b):
-        return sum(float((p - q).detach().pow(2).sum()) for p, q in zip(a.parameters(), b.parameters())) ** 0.5
+    def distance(a, b):  # past the first layer, which a refit normalizer rescales
+        pairs = [(p, b.state_dict()[k]) for k, p in a.state_dict().items() if not k.startswith("backbone.inp.")]
+        return sum(float((p - q).pow(2).sum()) for p, q in pairs) ** 0.5
 
     fine, fresh = round_weights("finetune"), round_weights("scratch")
     assert distance(*fine) < 0.2 * distance(*fresh)  # 20 more steps from round 0's weights vs a new init
-    # Fine-tuned weights keep round 0's input scaling; a fresh policy fits its normalizer to the grown data.
-    assert fine[1].normalizer.to_json() == fine[0].normalizer.to_json()
-    assert fresh[1].normalizer.to_json() != fresh[0].normalizer.to_json()
+    # Both read the grown data through its own statistics; a fine-tuned policy keeps round 0's action scaling.
+    for run in (fine, fresh):
+        assert run[1].normalizer.to_json()["observation.state"] != run[0].normalizer.to_json()["observation.state"]
+    assert fine[1].normalizer.to_json()["observation.state"] == fresh[1].normalizer.to_json()["observation.state"]
+    assert fine[1].normalizer.to_json()["action"] == fine[0].normalizer.to_json()["action"]
 
 
 def episode_length(env):

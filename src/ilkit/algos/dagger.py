@@ -44,6 +44,7 @@ from ilkit.execute.mixture import GatedAgent, MixtureAgent
 from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
 from ilkit.policies.checkpoint import load_policy, save_policy
 from ilkit.policies.policy import Policy, build_policy
+from ilkit.policies.renormalize import refit_observation_normalizer
 
 
 def beta_schedule(spec: str) -> Callable[[int], float]:
@@ -81,7 +82,8 @@ class DaggerConfig:
     episodes_per_round: int = 10
     beta: str = "constant:0.0"
     retrain: str = "scratch"
-    """scratch: a fresh policy per round; finetune: continue from the previous round's weights."""
+    """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
+    normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""
     sampler: str = "uniform"
     gate: str = "none"
     """none: DAgger (beta mixture); auto: simulated supervisor; human: a teleop device."""
@@ -288,7 +290,8 @@ class DaggerRun:
         tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed + round_index, progress=False)
         torch.manual_seed(cfg.seed + round_index)
         if prev is not None and cfg.retrain == "finetune":
-            policy = prev  # keeps round 0's normalizer: the input scaling must not move under fine-tuned weights
+            policy = prev  # the same function, read through statistics of all the data so far
+            refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
         else:
             pcfg = policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
                                      depth=cfg.depth, obs_dims=cfg.obs_dims, **({"execute": cfg.execute} if cfg.execute else {}))
