@@ -47,6 +47,9 @@ from ilkit.policies.policy import Policy, build_policy
 from ilkit.policies.renormalize import refit_observation_normalizer
 
 
+RETRAIN_MODES = ("scratch", "finetune")
+
+
 def beta_schedule(spec: str) -> Callable[[int], float]:
     """beta_i for round i >= 1: ``constant:B``, ``linear:R0`` (1 - i/R0, floored at 0), ``exponential:p`` (p^i)."""
     name, _, arg = spec.partition(":")
@@ -116,7 +119,7 @@ class DaggerConfig:
     def __post_init__(self) -> None:
         beta_schedule(self.beta)
         make_sampler(self.sampler, ["expert", "policy"])  # a bad --sampler fails before any work
-        if self.retrain not in ("scratch", "finetune"):
+        if self.retrain not in RETRAIN_MODES:
             raise IlkitError(f"--retrain {self.retrain!r}: use scratch or finetune")
         if self.gate not in ("none", "auto", "human"):
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")

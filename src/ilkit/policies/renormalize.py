@@ -40,8 +40,9 @@ def refit_observation_normalizer(policy: Policy, new: Normalizer) -> None:
     layer = policy.backbone.inp
     w = layer.weight.double()
     read = old_scale > 0  # dims the old statistics let through
-    ratio = np.where(read & (new_scale > 0), new_scale / np.where(read, old_scale, 1.0), 0.0)
-    offset = np.where(read, (new_shift - old_shift) / np.where(read, old_scale, 1.0), 0.0)
+    safe_scale = np.where(read, old_scale, 1.0)
+    ratio = np.where(read & (new_scale > 0), new_scale / safe_scale, 0.0)
+    offset = np.where(read, (new_shift - old_shift) / safe_scale, 0.0)
     layer.bias.copy_((layer.bias.double() + w @ torch.as_tensor(offset)).to(layer.bias.dtype))
     layer.weight.copy_((w * torch.as_tensor(ratio)).to(layer.weight.dtype))
     stats = dict(policy.normalizer.stats)
