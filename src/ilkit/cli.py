@@ -201,6 +201,7 @@ def dagger(
     episodes_per_round: int = typer.Option(10, "--episodes-per-round"),
     beta: str = typer.Option("constant:0", "--beta", help="constant:B, linear:R0 or exponential:p (expert share per step)."),
     retrain: str = typer.Option("scratch", "--retrain", help="scratch or finetune."),
+    finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: training steps of each round after round 0 (default: --steps)."),
     sampler: str = typer.Option("uniform", "--sampler", help="uniform, balanced:P, iwr, weights:SOURCE=W,..."),
     gate: str = typer.Option("none", "--gate", help="none (DAgger), auto (simulated supervisor) or human (teleop)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Executor for learner rollouts and evaluation."),
@@ -237,7 +238,8 @@ def dagger(
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
         cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
                            data=str(data) if data else None, init_run=str(init) if init else None,
-                           episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, sampler=sampler, gate=gate,
+                           episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, finetune_steps=finetune_steps, sampler=sampler,
+                           gate=gate,
                            execute=execute, tau=tau, recover_steps=recover_steps, pre_steps=pre_steps,
                            rollout_steps=rollout_steps, steps=steps, batch_size=batch_size, hidden=hidden, depth=depth,
                            chunk=chunk, obs_dims=parse_obs_dims(obs_dims),

@@ -1,5 +1,6 @@
 """DAgger: beta schedules, the mixture rollout, expert labels, intervention records, resume after a kill."""
 
+import csv
 import json
 
 import numpy as np
@@ -128,6 +129,20 @@ def test_finetune_continues_the_last_rounds_policy_and_scratch_starts_afresh(tmp
         assert run[1].normalizer.to_json()["observation.state"] != run[0].normalizer.to_json()["observation.state"]
     assert fine[1].normalizer.to_json()["observation.state"] == fresh[1].normalizer.to_json()["observation.state"]
     assert fine[1].normalizer.to_json()["action"] == fine[0].normalizer.to_json()["action"]
+
+
+def test_finetune_steps_set_the_training_of_fine_tuned_rounds_only(tmp_path):
+    root = tmp_path / "run"
+    DaggerRun(DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=1, retrain="finetune", finetune_steps=7, **TINY), root).run()
+
+    def last_step(i):
+        rows = list(csv.DictReader(open(root / f"round_{i:03d}" / "metrics.csv")))
+        return int(rows[-1]["step"])
+
+    assert [last_step(i) for i in (0, 1, 2)] == [TINY["steps"] - 1, 6, 6]
+    for bad in (dict(finetune_steps=7), dict(retrain="finetune", finetune_steps=0)):
+        with pytest.raises(IlkitError, match="--finetune-steps"):
+            DaggerConfig(env="track", **bad)
 
 
 def episode_length(env):

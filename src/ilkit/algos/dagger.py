@@ -87,6 +87,8 @@ class DaggerConfig:
     retrain: str = "scratch"
     """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
     normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""
+    finetune_steps: int | None = None
+    """Training steps of each fine-tuned round (None: ``steps``); round 0 always trains ``steps``."""
     sampler: str = "uniform"
     gate: str = "none"
     """none: DAgger (beta mixture); auto: simulated supervisor; human: a teleop device."""
@@ -121,6 +123,8 @@ class DaggerConfig:
         make_sampler(self.sampler, ["expert", "policy"])  # a bad --sampler fails before any work
         if self.retrain not in RETRAIN_MODES:
             raise IlkitError(f"--retrain {self.retrain!r}: use scratch or finetune")
+        if self.finetune_steps is not None and (self.retrain != "finetune" or self.finetune_steps < 1):
+            raise IlkitError(f"--finetune-steps {self.finetune_steps}: needs --retrain finetune and a count >= 1")
         if self.gate not in ("none", "auto", "human"):
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
         if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
@@ -290,9 +294,11 @@ class DaggerRun:
 
     def fit(self, steps: StepArrays, prev: Policy | None, round_index: int) -> Policy:
         cfg = self.cfg
-        tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed + round_index, progress=False)
+        finetune = prev is not None and cfg.retrain == "finetune"
+        n_steps = cfg.finetune_steps if finetune and cfg.finetune_steps is not None else cfg.steps
+        tcfg = TrainConfig(steps=n_steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed + round_index, progress=False)
         torch.manual_seed(cfg.seed + round_index)
-        if prev is not None and cfg.retrain == "finetune":
+        if finetune:
             policy = prev  # the same function, read through statistics of all the data so far
             refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
         else:

@@ -101,6 +101,7 @@ def bench_dagger(
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
     beta: str = typer.Option("constant:0", "--beta", help="Plain DAgger's beta schedule (as in ilkit dagger)."),
     retrain: str = typer.Option("scratch", "--retrain", help="DAgger / HG-DAgger per round: scratch or finetune (as in ilkit dagger)."),
+    finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: steps of each fine-tuned round (default: --steps)."),
     seed: int = typer.Option(0, "--seed"),
     repeats: int = typer.Option(1, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows and verdicts use their means."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
@@ -113,7 +114,8 @@ def bench_dagger(
     cfg = BenchConfig.quick(seed) if quick else BenchConfig(
         seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
         hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, metaworld_obs=metaworld_obs,
-        rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain, repeats=repeats)
+        rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain,
+        finetune_steps=finetune_steps, repeats=repeats)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]

@@ -61,6 +61,8 @@ class BenchConfig:
     """Plain DAgger's beta schedule (``ilkit dagger --beta``); HG-DAgger's gate decides instead."""
     retrain: str = "scratch"
     """DAgger / HG-DAgger per round: ``scratch`` (a fresh policy) or ``finetune`` (continue the last round's)."""
+    finetune_steps: int | None = None
+    """Training steps of each fine-tuned round (None: ``steps``)."""
     methods: Sequence[str] = ("dagger", "hg-dagger")
     """Which interactive methods to run (BC always runs: the verdicts compare against it)."""
     seed: int = 0
@@ -82,6 +84,8 @@ class BenchConfig:
         beta_schedule(self.beta)
         if self.retrain not in RETRAIN_MODES:
             raise IlkitError(f"bench dagger: --retrain {self.retrain}: use {' or '.join(RETRAIN_MODES)}")
+        if self.finetune_steps is not None and (self.retrain != "finetune" or self.finetune_steps < 1):
+            raise IlkitError(f"bench dagger: --finetune-steps {self.finetune_steps}: needs --retrain finetune and a count >= 1")
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
@@ -135,7 +139,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
         gate = METHODS[method]
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
-                                beta=cfg.beta, retrain=cfg.retrain, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
+                                beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
                                 chunk=cfg.chunk, execute=cfg.execute, eval_episodes=cfg.eval_episodes, tau=cfg.tau,
                                 rollout_steps=cfg.rollout_steps, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
