@@ -50,6 +50,14 @@ from ilkit.policies.renormalize import refit_observation_normalizer
 RETRAIN_MODES = ("scratch", "finetune")
 
 
+def check_retrain(retrain: str, finetune_steps: int | None) -> None:
+    """One-line errors for ``--retrain`` and ``--finetune-steps`` (shared by ilkit dagger and bench dagger)."""
+    if retrain not in RETRAIN_MODES:
+        raise IlkitError(f"--retrain {retrain!r}: use {' or '.join(RETRAIN_MODES)}")
+    if finetune_steps is not None and (retrain != "finetune" or finetune_steps < 1):
+        raise IlkitError(f"--finetune-steps {finetune_steps}: needs --retrain finetune and a count >= 1")
+
+
 def beta_schedule(spec: str) -> Callable[[int], float]:
     """beta_i for round i >= 1: ``constant:B``, ``linear:R0`` (1 - i/R0, floored at 0), ``exponential:p`` (p^i)."""
     name, _, arg = spec.partition(":")
@@ -121,10 +129,7 @@ class DaggerConfig:
     def __post_init__(self) -> None:
         beta_schedule(self.beta)
         make_sampler(self.sampler, ["expert", "policy"])  # a bad --sampler fails before any work
-        if self.retrain not in RETRAIN_MODES:
-            raise IlkitError(f"--retrain {self.retrain!r}: use scratch or finetune")
-        if self.finetune_steps is not None and (self.retrain != "finetune" or self.finetune_steps < 1):
-            raise IlkitError(f"--finetune-steps {self.finetune_steps}: needs --retrain finetune and a count >= 1")
+        check_retrain(self.retrain, self.finetune_steps)
         if self.gate not in ("none", "auto", "human"):
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
         if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger import RETRAIN_MODES, DaggerConfig, DaggerRun, beta_schedule
+from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule, check_retrain
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
@@ -82,10 +82,7 @@ class BenchConfig:
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
-        if self.retrain not in RETRAIN_MODES:
-            raise IlkitError(f"bench dagger: --retrain {self.retrain}: use {' or '.join(RETRAIN_MODES)}")
-        if self.finetune_steps is not None and (self.retrain != "finetune" or self.finetune_steps < 1):
-            raise IlkitError(f"bench dagger: --finetune-steps {self.finetune_steps}: needs --retrain finetune and a count >= 1")
+        check_retrain(self.retrain, self.finetune_steps)
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
