@@ -238,9 +238,8 @@ def dagger(
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
         cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
                            data=str(data) if data else None, init_run=str(init) if init else None,
-                           episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, finetune_steps=finetune_steps, sampler=sampler,
-                           gate=gate,
-                           execute=execute, tau=tau, recover_steps=recover_steps, pre_steps=pre_steps,
+                           episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, finetune_steps=finetune_steps,
+                           sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, pre_steps=pre_steps,
                            rollout_steps=rollout_steps, steps=steps, batch_size=batch_size, hidden=hidden, depth=depth,
                            chunk=chunk, obs_dims=parse_obs_dims(obs_dims),
                            eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))
