@@ -136,7 +136,7 @@ def test_finetune_steps_set_the_training_of_fine_tuned_rounds_only(tmp_path):
     DaggerRun(DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=1, retrain="finetune", finetune_steps=7, **TINY), root).run()
 
     def last_step(i):
-        rows = list(csv.DictReader(open(root / f"round_{i:03d}" / "metrics.csv")))
+        rows = list(csv.DictReader((root / f"round_{i:03d}" / "metrics.csv").read_text().splitlines()))
         return int(rows[-1]["step"])
 
     assert [last_step(i) for i in (0, 1, 2)] == [TINY["steps"] - 1, 6, 6]

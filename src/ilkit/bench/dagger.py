@@ -136,9 +136,9 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
         gate = METHODS[method]
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
-                                beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler, steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth,
-                                chunk=cfg.chunk, execute=cfg.execute, eval_episodes=cfg.eval_episodes, tau=cfg.tau,
-                                rollout_steps=cfg.rollout_steps, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
+                                beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
+                                steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, rollout_steps=cfg.rollout_steps, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              "expert_labels": r["expert_labels"], "success_rate": r["success_rate"], "mean_return": r["mean_return"]})
