@@ -211,6 +211,7 @@ def dagger(
     pre_steps: int = typer.Option(5, "--pre-steps", help="Learner steps before an intervention tagged pre_intervention."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each learner rollout after N steps (default: the env's limit; evaluation is never cut)."),
     steps: int = typer.Option(2000, "--steps", help="Training steps per round."),
+    train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per round from seeds s + r + 1000 j; success and return are their means."),
     batch_size: int = typer.Option(256, "--batch-size"),
     hidden: int = typer.Option(256, "--hidden"),
     depth: int = typer.Option(3, "--depth"),
@@ -240,7 +241,7 @@ def dagger(
                            data=str(data) if data else None, init_run=str(init) if init else None,
                            episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, finetune_steps=finetune_steps,
                            sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, pre_steps=pre_steps,
-                           rollout_steps=rollout_steps, steps=steps, batch_size=batch_size, hidden=hidden, depth=depth,
+                           rollout_steps=rollout_steps, steps=steps, train_seeds=train_seeds, batch_size=batch_size, hidden=hidden, depth=depth,
                            chunk=chunk, obs_dims=parse_obs_dims(obs_dims),
                            eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))
         run = DaggerRun(cfg, out)

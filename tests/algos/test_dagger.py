@@ -2,6 +2,7 @@
 
 import csv
 import json
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -16,9 +17,9 @@ from ilkit.envs.track import TrackExpert
 from ilkit.errors import IlkitError
 from ilkit.execute.mixture import MixtureAgent
 from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
-from ilkit.policies.checkpoint import load_policy
+from ilkit.policies.checkpoint import load_policy, read_config
 from ilkit.policies.config import PolicyConfig
-from ilkit.policies.policy import build_policy
+from ilkit.policies.policy import Policy, build_policy
 
 TINY = dict(steps=20, batch_size=32, hidden=16, depth=1, eval_episodes=2, num_envs=4, env_kwargs={"horizon": 15})
 
@@ -143,6 +144,37 @@ def test_finetune_steps_set_the_training_of_fine_tuned_rounds_only(tmp_path):
     for bad in (dict(finetune_steps=7), dict(retrain="finetune", finetune_steps=0)):
         with pytest.raises(IlkitError, match="--finetune-steps"):
             DaggerConfig(env="track", **bad)
+
+
+def test_train_seeds_average_each_round_and_leave_the_rollouts_as_they_were(tmp_path):
+    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, **TINY)
+    one = DaggerRun(cfg, tmp_path / "one").run()
+    three = DaggerRun(DaggerConfig(**{**asdict(cfg), "train_seeds": 3}), tmp_path / "three").run()
+    for a, b in zip(one, three):
+        assert b["expert_labels"] == a["expert_labels"]  # policy 0 is the single run's policy: same rollouts
+        assert b["success_rates"][0] == a["success_rate"] and b["mean_returns"][0] == a["mean_return"]
+        assert len(b["success_rates"]) == 3 and b["success_rate"] == pytest.approx(np.mean(b["success_rates"]))
+        assert b["mean_return"] == pytest.approx(np.mean(b["mean_returns"]))
+    seeds = [read_config(tmp_path / "three" / "round_001" / sub)["dagger"]["train_seed"] for sub in ("", "train_seed_1", "train_seed_2")]
+    assert seeds == [1, 1001, 2001]
+    assert "success_rates" not in one[1]
+    with pytest.raises(IlkitError, match="--train-seeds"):
+        DaggerConfig(env="track", train_seeds=0)
+
+
+def test_fine_tuned_extra_policies_start_from_the_last_rounds_policy_0(tmp_path):
+    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=1, retrain="finetune", finetune_steps=3, train_seeds=2, **TINY)
+    DaggerRun(cfg, tmp_path / "run").run()
+    driver, extra = (load_policy(tmp_path / "run" / "round_001" / sub) for sub in ("", "train_seed_1"))
+    apart = [float((p - q).detach().abs().max()) for p, q in zip(driver.parameters(), extra.parameters())]
+    assert 0 < max(apart) < 0.1  # both three small steps (other batches) from round 0's weights, not a fresh network
+
+
+def test_scratch_rounds_show_the_head_its_training_actions_as_bc_does(tmp_path, monkeypatch):
+    seen = []
+    monkeypatch.setattr(Policy, "fit_data", lambda self, actions: seen.append(len(actions)))
+    rows = DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=1, **TINY), tmp_path / "run").run()
+    assert seen == [rows[0]["expert_labels"], rows[1]["expert_labels"]]
 
 
 def episode_length(env):

@@ -118,6 +118,22 @@ def test_bench_dagger_repeats_average_seeds_and_keep_each_seed(tmp_path):
         BenchConfig(repeats=0)
 
 
+def test_bench_dagger_train_seeds_average_every_point_bc_included(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods = {"horizon": 10}, ("hg-dagger",)
+    single, _, _ = run_bench(["track"], cfg, tmp_path / "one")
+    rows, _, _ = run_bench(["track"], replace(cfg, train_seeds=2), tmp_path / "two")
+    assert [r["expert_labels"] for r in rows] == [r["expert_labels"] for r in single]
+    for row, one in zip(rows, single):
+        assert len(row["success_rates"]) == 2 and row["success_rates"][0] == one["success_rate"]
+        assert row["success_rate"] == pytest.approx(np.mean(row["success_rates"]))
+    assert json.loads((tmp_path / "two" / "track" / "hg-dagger-uniform" / "dagger.json").read_text())["train_seeds"] == 2
+    repeated, _, _ = run_bench(["track"], replace(cfg, train_seeds=2, repeats=2), tmp_path / "rep")
+    assert "success_rates" not in repeated[0] and all(len(run["success_rates"]) == 2 for r in repeated for run in r["runs"])
+    with pytest.raises(IlkitError, match="--train-seeds 0"):
+        BenchConfig(train_seeds=0)
+
+
 def test_mean_rows_average_row_by_row():
     def row(labels, success):
         return {"env": "e", "method": "bc", "sampler": "uniform", "expert_labels": labels, "success_rate": success,

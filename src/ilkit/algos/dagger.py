@@ -48,6 +48,8 @@ from ilkit.policies.renormalize import refit_observation_normalizer
 
 
 RETRAIN_MODES = ("scratch", "finetune")
+TRAIN_SEED_STRIDE = 1000
+"""Training-seed offset between the policies of one round (``train_seeds`` > 1); rounds differ by 1."""
 
 
 def check_retrain(retrain: str, finetune_steps: int | None) -> None:
@@ -111,6 +113,11 @@ class DaggerConfig:
     rollout_steps: int | None = None
     """Cap on the steps of each learner rollout (None: the env's own limit); evaluation is never capped.
     A rollout that has not ended by then is truncated, so a stalled learner costs at most this many labels."""
+    train_seeds: int = 1
+    """Policies trained per round on the same data, from seeds seed + round + 1000 j (j = 0..N-1); the round's
+    success_rate, mean_return and disagreement are their means (a figure less at the mercy of one seed).
+    Policy j = 0 drives the next round's rollouts and is the round's policy; the others are saved in
+    round_NNN/train_seed_J/. A fine-tuned policy j starts from round N-1's policy 0."""
     steps: int = 2000
     batch_size: int = 256
     lr: float = 1e-3
@@ -134,6 +141,8 @@ class DaggerConfig:
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
         if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
             raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
+        if self.train_seeds < 1:
+            raise IlkitError(f"--train-seeds must be >= 1, got {self.train_seeds}")
         if self.rollout_steps is not None and self.rollout_steps < 1:
             raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:
@@ -297,27 +306,35 @@ class DaggerRun:
             parts.append(corr.load_steps(idx))
         return concat_steps(parts)
 
-    def fit(self, steps: StepArrays, prev: Policy | None, round_index: int) -> Policy:
+    def fit(self, steps: StepArrays, prev: Policy | None, round_index: int, member: int = 0) -> Policy:
+        """Trains round ``round_index``'s policy ``member`` (0: the one that drives rollouts; see ``train_seeds``)."""
         cfg = self.cfg
         finetune = prev is not None and cfg.retrain == "finetune"
         n_steps = cfg.finetune_steps if finetune and cfg.finetune_steps is not None else cfg.steps
-        tcfg = TrainConfig(steps=n_steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=cfg.seed + round_index, progress=False)
-        torch.manual_seed(cfg.seed + round_index)
+        seed = cfg.seed + round_index + TRAIN_SEED_STRIDE * member
+        tcfg = TrainConfig(steps=n_steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=seed, progress=False)
+        torch.manual_seed(seed)
         if finetune:
-            policy = prev  # the same function, read through statistics of all the data so far
+            # the same function, read through statistics of all the data so far (member 0 owns ``prev``;
+            # the others start from a fresh copy of it)
+            policy = prev if member == 0 else load_policy(self.root / f"round_{round_index - 1:03d}")
             refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
         else:
             pcfg = policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
                                      depth=cfg.depth, obs_dims=cfg.obs_dims, **({"execute": cfg.execute} if cfg.execute else {}))
             policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
+            policy.fit_data(torch.from_numpy(steps.action))
         sources = np.array([m.source for m in steps.metas])[steps.episode]
         windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
         out = self.root / f"round_{round_index:03d}"
+        if member:
+            out = out / f"train_seed_{member}"
         extra = {"dataset": {"path": str(self.root), "env_id": cfg.env, "env_kwargs": cfg.env_kwargs, "episodes": len(steps.metas),
                              "steps": int(len(steps.action))},
-                 "dagger": {"round": round_index, "sampler": cfg.sampler}}
+                 "dagger": {"round": round_index, "sampler": cfg.sampler, "train_seed": seed}}
         train(policy, windows, tcfg, out, sampler=make_sampler(cfg.sampler, sources), extra=extra)
-        save_policy(policy, self.root, extra=extra)
+        if member == 0:
+            save_policy(policy, self.root, extra=extra)
         return policy
 
     def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
@@ -364,13 +381,15 @@ class DaggerRun:
             prev = load_policy(self.root / f"round_{r - 1:03d}") if r > 0 else None
             round_stats: list[dict[str, Any]] = []
             beta = None
+            data: StepArrays | None = None  # what this round's policies train on (None: a given round-0 policy)
             if r == 0 and cfg.init_run is not None:
                 policy = load_policy(cfg.init_run)
                 if not isinstance(policy, Policy):
                     raise IlkitError(f"--init-run {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
                 save_policy(policy, self.root / "round_000")
             elif r == 0:
-                policy = self.fit(self.training_steps(demos, corr, roll, 0), None, 0)
+                data = self.training_steps(demos, corr, roll, 0)
+                policy = self.fit(data, None, 0)
             else:
                 beta = None if cfg.gate != "none" else schedule(r)
                 seeds = [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.episodes_per_round)]
@@ -388,8 +407,11 @@ class DaggerRun:
                 if todo:
                     run_episodes(self._rollout_env, self._agents(prev, beta), todo,
                                  num_envs=cfg.num_envs, on_episode=on_episode)
-                policy = self.fit(self.training_steps(demos, corr, roll, r), prev, r)
+                data = self.training_steps(demos, corr, roll, r)
+                policy = self.fit(data, prev, r)
             ev = self.evaluate(policy)
+            if cfg.train_seeds > 1 and data is not None:
+                ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j)) for j in range(1, cfg.train_seeds)])
             corrections = sum(t["labels"] for t in self.committed(roll, r))
             steps_r = sum(t["steps"] for t in round_stats)
             row = {"round": r, "beta": beta, "gate": cfg.gate, "sampler": cfg.sampler,
@@ -403,6 +425,12 @@ class DaggerRun:
             if progress is not None:
                 progress(row)
         return rows
+
+
+def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:
+    """The mean of several policies' ``evaluate`` figures, with each one's success rate and return kept."""
+    out: dict[str, Any] = {k: float(np.mean([e[k] for e in evs])) for k in evs[0]}
+    return {**out, "success_rates": [e["success_rate"] for e in evs], "mean_returns": [e["mean_return"] for e in evs]}
 
 
 class _Schema:

@@ -102,6 +102,7 @@ def bench_dagger(
     beta: str = typer.Option("constant:0", "--beta", help="Plain DAgger's beta schedule (as in ilkit dagger)."),
     retrain: str = typer.Option("scratch", "--retrain", help="DAgger / HG-DAgger per round: scratch or finetune (as in ilkit dagger)."),
     finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: steps of each fine-tuned round (default: --steps)."),
+    train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per point from seeds s + 1000 j on the same data; the point is their mean."),
     seed: int = typer.Option(0, "--seed"),
     repeats: int = typer.Option(1, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows and verdicts use their means."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
@@ -115,7 +116,7 @@ def bench_dagger(
         seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
         hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, metaworld_obs=metaworld_obs,
         rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain,
-        finetune_steps=finetune_steps, repeats=repeats)
+        finetune_steps=finetune_steps, train_seeds=train_seeds, repeats=repeats)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]

@@ -4,7 +4,9 @@ Per env: the expert on the evaluation seeds; BC trained on more and more demonst
 (by default beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with
 the ``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels
 the policy was trained on (demonstration steps + correction steps). With ``repeats`` > 1 the whole
-run is repeated at independent seeds and every row is the mean of the repeats' rows.
+run is repeated at independent seeds and every row is the mean of the repeats' rows. With
+``train_seeds`` > 1 every point (BC's too) is the mean of that many policies trained on the same data
+from different seeds; in DAgger the first of them drives the next round's rollouts.
 
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
 success signal) with at most half the labels BC needs. When BC never reaches it, BC needs more than
@@ -20,7 +22,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule, check_retrain
+from ilkit.algos.dagger import TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_retrain, mean_evaluations
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
@@ -32,6 +34,8 @@ from ilkit.execute.executors import make_executor
 SAMPLERS = ("uniform", "balanced:0.5")
 METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
 FRACTION = 0.95
+PER_POINT = ("expert_labels", "success_rate", "mean_return", "success_rates", "mean_returns")
+"""What a bench row takes from a DAgger round's row (the per-training-seed lists only with train_seeds > 1)."""
 REPEAT_STRIDE = 1_000_000
 """Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
 ..., rollouts from s + 100000 + ...), so repeats are spaced apart to be independent."""
@@ -65,6 +69,9 @@ class BenchConfig:
     """Training steps of each fine-tuned round (None: ``steps``)."""
     methods: Sequence[str] = ("dagger", "hg-dagger")
     """Which interactive methods to run (BC always runs: the verdicts compare against it)."""
+    train_seeds: int = 1
+    """Policies trained per point on the same data, from seeds s + 1000 j; the point is their mean
+    (``ilkit dagger --train-seeds``). Costs training and evaluation, never expert labels."""
     seed: int = 0
     repeats: int = 1
     """Independent runs per curve, at seeds seed + REPEAT_STRIDE * r (their demos, rollouts and training
@@ -75,7 +82,7 @@ class BenchConfig:
     """What Meta-World policies read: ``full`` or ``relative`` (as in ``ilkit bench suite``)."""
 
     def __post_init__(self) -> None:
-        counts = {"--repeats": self.repeats, "--init-demos": self.init_demos, "--per-round": self.per_round,
+        counts = {"--repeats": self.repeats, "--train-seeds": self.train_seeds, "--init-demos": self.init_demos, "--per-round": self.per_round,
                   "--steps": self.steps, "--hidden": self.hidden, "--depth": self.depth, "--eval-episodes": self.eval_episodes}
         bad = [f"{k} {v}" for k, v in counts.items() if v < 1]
         bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
@@ -123,13 +130,17 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     demos = root / "demos"
     collect(env, demos, max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
     ds = Dataset(demos)
-    tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed, progress=False)
     for n in cfg.bc_demos:
-        pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
-                                  chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)
-        rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
+        evs = []
+        for j in range(cfg.train_seeds):
+            tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed + TRAIN_SEED_STRIDE * j, progress=False)
+            pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
+                                      chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)
+            rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
+            evs.append({"success_rate": rep.success_rate, "mean_return": rep.mean_return})
+        ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
         rows.append({**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
-                     "expert_labels": sum(m.length for m in ds.episodes[:n]), "success_rate": rep.success_rate, "mean_return": rep.mean_return})
+                     "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev})
     init = root / "init"
     collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
     for method in cfg.methods:
@@ -138,10 +149,11 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, rollout_steps=cfg.rollout_steps, seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
+                                seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
-                             "expert_labels": r["expert_labels"], "success_rate": r["success_rate"], "mean_return": r["mean_return"]})
+                             **{k: r[k] for k in PER_POINT if k in r}})
     return rows
 
 
@@ -157,13 +169,14 @@ def run_repeats(env: str, cfg: BenchConfig, root: Path) -> tuple[list[dict[str, 
 
 def mean_rows(runs: list[list[dict[str, Any]]], seeds: list[int]) -> list[dict[str, Any]]:
     """Row i of the result is the mean of row i of every run (the runs share one grid); its ``runs``
-    list keeps each seed's own figures."""
+    list keeps each seed's own figures (and, with train_seeds > 1, each of its policies')."""
     averaged = ("success_rate", "mean_return", "expert_success_rate", "expert_mean_return")
     out = []
     for same in zip(*runs, strict=True):
         mean = {k: sum(r[k] for r in same) / len(same) for k in averaged}
-        each = [{"seed": s, **{k: r[k] for k in ("expert_labels", "success_rate", "mean_return")}} for s, r in zip(seeds, same)]
-        out.append({**same[0], **mean, "expert_labels": round(sum(r["expert_labels"] for r in same) / len(same)), "runs": each})
+        each = [{"seed": s, **{k: r[k] for k in PER_POINT if k in r}} for s, r in zip(seeds, same)]
+        first = {k: v for k, v in same[0].items() if k not in ("success_rates", "mean_returns")}
+        out.append({**first, **mean, "expert_labels": round(sum(r["expert_labels"] for r in same) / len(same)), "runs": each})
     return out
 
 
