@@ -77,6 +77,8 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "dagger", "--envs", "fork", "--rollout-steps", "0"], "--rollout-steps 0"),
         (["bench", "dagger", "--envs", "fork", "--beta", "linear:0"], "--beta 'linear:0'"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--rollout-steps", "0"], "--rollout-steps must be >= 1"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--train-seeds", "0"], "--train-seeds must be >= 1"),
+        (["bench", "dagger", "--envs", "fork", "--train-seeds", "0"], "bench dagger: --train-seeds 0"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
     ],
 )
