@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
-from ilkit.bench.dagger import REPEAT_STRIDE, BenchConfig, labels_to_reach, mean_rows, resolvable, run_bench, verdicts
+from ilkit.bench.dagger import (REPEAT_STRIDE, BenchConfig, each_figure, labels_to_reach, mean_rows, resolvable, run_bench,
+                                save_plot, verdicts)
 from ilkit.data import Dataset
 from ilkit.errors import IlkitError
 
@@ -132,6 +133,21 @@ def test_bench_dagger_train_seeds_average_every_point_bc_included(tmp_path):
     assert "success_rates" not in repeated[0] and all(len(run["success_rates"]) == 2 for r in repeated for run in r["runs"])
     with pytest.raises(IlkitError, match="--train-seeds 0"):
         BenchConfig(train_seeds=0)
+
+
+def test_bench_dagger_plot_shows_every_env_and_each_points_figures(tmp_path):
+    def row(env, method, sampler, labels, success, ret, **more):
+        return {"env": env, "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
+                "mean_return": ret, "expert_success_rate": 1.0 if env == "a" else 0.0, "expert_mean_return": 100.0, **more}
+    rows = [row("a", "bc", "uniform", 100, 0.5, 5.0, runs=[{"success_rate": 0.4}, {"success_rate": 0.6}]),
+            row("a", "bc", "uniform", 200, 1.0, 9.0, runs=[{"success_rate": 1.0}, {"success_rate": 1.0}]),
+            row("a", "hg-dagger", "uniform", 120, 0.9, 8.0, runs=[{"success_rate": 0.9}, {"success_rate": 0.9}]),
+            row("b", "bc", "uniform", 50, 0.0, -20.0, mean_returns=[-30.0, -10.0], success_rates=[0.0, 0.0]),
+            row("b", "dagger", "balanced:0.5", 60, 0.0, 40.0)]
+    assert each_figure(rows[0], "success_rate") == [0.4, 0.6] and each_figure(rows[3], "mean_return") == [-30.0, -10.0]
+    assert each_figure(rows[4], "mean_return") == [40.0]
+    path = save_plot(rows, verdicts(rows), tmp_path / "figs" / "dagger.png")
+    assert path.is_file() and path.stat().st_size > 10_000
 
 
 def test_mean_rows_average_row_by_row():

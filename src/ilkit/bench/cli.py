@@ -105,10 +105,11 @@ def bench_dagger(
     train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per point from seeds s + 1000 j on the same data; the point is their mean."),
     seed: int = typer.Option(0, "--seed"),
     repeats: int = typer.Option(1, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows and verdicts use their means."),
+    plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5."""
-    from ilkit.bench.dagger import BenchConfig, run_bench
+    from ilkit.bench.dagger import BenchConfig, run_bench, save_plot
     from ilkit.eval.report import table
 
     demos = parse_list(bc_demos, int, "--bc-demos")
@@ -118,9 +119,10 @@ def bench_dagger(
         rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain,
         finetune_steps=finetune_steps, train_seeds=train_seeds, repeats=repeats)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
+    save_plot(rows, verdicts, plot)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
-    lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts]
-    _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped}, json_out, "\n".join(lines))
+    lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]
+    _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped, "plot": str(plot)}, json_out, "\n".join(lines))
 
 
 @bench_app.command("suite")

@@ -251,3 +251,52 @@ def with_seed_verdicts(mean: list[dict[str, Any]], per_seed: list[list[dict[str,
     return out
 
 
+def each_figure(row: dict[str, Any], key: str) -> list[float]:
+    """A point's underlying figures (``success_rate`` or ``mean_return``): per repeat, else per training seed."""
+    if "runs" in row:
+        return [run[key] for run in row["runs"]]
+    return list(row.get(key + "s", [row[key]]))
+
+
+def save_plot(rows: list[dict[str, Any]], targets: list[dict[str, Any]], path: str | Path) -> Path:
+    """Per env: success (return where the env has none) vs expert labels, one line per method and
+    sampler, each point's repeats / training seeds as faint dots, the 95% level and BC's half-need line."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
+
+    from ilkit.eval.plots import save_figure  # selects the Agg backend
+
+    envs = list(dict.fromkeys(r["env"] for r in rows))
+    fig, axes = plt.subplots(1, len(envs), figsize=(4.8 * len(envs), 3.6), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        er = [r for r in rows if r["env"] == env]
+        use_success = er[0]["expert_success_rate"] > 0
+        key = "success_rate" if use_success else "mean_return"
+        lo = min(r["mean_return"] for r in er)
+        level = FRACTION * er[0]["expert_success_rate"] if use_success else lo + FRACTION * (er[0]["expert_mean_return"] - lo)
+        curves = [("bc", "uniform")] + [(m, s) for m in dict.fromkeys(r["method"] for r in er if r["method"] != "bc") for s in SAMPLERS]
+        for i, (method, sampler) in enumerate(curves):
+            pts = sorted((r for r in er if r["method"] == method and r["sampler"] == sampler), key=lambda r: r["expert_labels"])
+            if not pts:
+                continue
+            colour = "k" if method == "bc" else f"C{i}"
+            for r in pts:
+                ys = each_figure(r, key)
+                ax.scatter([r["expert_labels"]] * len(ys), ys, s=7, color=colour, alpha=0.3, lw=0)
+            ax.plot([r["expert_labels"] for r in pts], [r[key] for r in pts], "o-" if method == "bc" else ".-",
+                    color=colour, ms=4, lw=1.2, label="bc" if method == "bc" else f"{method} {sampler}")
+        ax.axhline(level, color="0.4", ls="--", lw=0.8, label=f"{FRACTION:.0%} of expert")
+        bc_need = next((t["bc_labels"] for t in targets if t["env"] == env), None)
+        if bc_need is not None:
+            ax.axvline(bc_need / 2, color="0.4", ls=":", lw=0.8, label="half of BC's labels")
+        ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+        ax.xaxis.set_minor_formatter(FuncFormatter(lambda x, _: f"{x:g}" if f"{x:.0e}"[0] in "25" else ""))
+        if use_success:
+            ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("expert labels")
+        ax.set_ylabel("success rate" if use_success else "mean return")
+        ax.set_title(env, fontsize=9)
+        ax.legend(fontsize=7)
+    return save_figure(fig, path, dpi=110)
+
