@@ -139,13 +139,15 @@ def test_bench_dagger_plot_shows_every_env_and_each_points_figures(tmp_path):
     def row(env, method, sampler, labels, success, ret, **more):
         return {"env": env, "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
                 "mean_return": ret, "expert_success_rate": 1.0 if env == "a" else 0.0, "expert_mean_return": 100.0, **more}
-    rows = [row("a", "bc", "uniform", 100, 0.5, 5.0, runs=[{"success_rate": 0.4}, {"success_rate": 0.6}]),
-            row("a", "bc", "uniform", 200, 1.0, 9.0, runs=[{"success_rate": 1.0}, {"success_rate": 1.0}]),
-            row("a", "hg-dagger", "uniform", 120, 0.9, 8.0, runs=[{"success_rate": 0.9}, {"success_rate": 0.9}]),
+    def runs(*pairs):
+        return [{"expert_labels": n, "success_rate": s} for n, s in pairs]
+    rows = [row("a", "bc", "uniform", 100, 0.5, 5.0, runs=runs((90, 0.4), (110, 0.6))),
+            row("a", "bc", "uniform", 200, 1.0, 9.0, runs=runs((200, 1.0), (200, 1.0))),
+            row("a", "hg-dagger", "uniform", 120, 0.9, 8.0, runs=runs((100, 0.9), (140, 0.9))),
             row("b", "bc", "uniform", 50, 0.0, -20.0, mean_returns=[-30.0, -10.0], success_rates=[0.0, 0.0]),
             row("b", "dagger", "balanced:0.5", 60, 0.0, 40.0)]
-    assert each_figure(rows[0], "success_rate") == [0.4, 0.6] and each_figure(rows[3], "mean_return") == [-30.0, -10.0]
-    assert each_figure(rows[4], "mean_return") == [40.0]
+    assert each_figure(rows[0], "success_rate") == [(90, 0.4), (110, 0.6)]
+    assert each_figure(rows[3], "mean_return") == [(50, -30.0), (50, -10.0)] and each_figure(rows[4], "mean_return") == [(60, 40.0)]
     path = save_plot(rows, verdicts(rows), tmp_path / "figs" / "dagger.png")
     assert path.is_file() and path.stat().st_size > 10_000
 

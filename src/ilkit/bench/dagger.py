@@ -251,11 +251,12 @@ def with_seed_verdicts(mean: list[dict[str, Any]], per_seed: list[list[dict[str,
     return out
 
 
-def each_figure(row: dict[str, Any], key: str) -> list[float]:
-    """A point's underlying figures (``success_rate`` or ``mean_return``): per repeat, else per training seed."""
+def each_figure(row: dict[str, Any], key: str) -> list[tuple[int, float]]:
+    """A point's underlying (expert labels, ``success_rate`` or ``mean_return``) pairs: per repeat (each
+    at its own labels), else per training seed."""
     if "runs" in row:
-        return [run[key] for run in row["runs"]]
-    return list(row.get(key + "s", [row[key]]))
+        return [(run["expert_labels"], run[key]) for run in row["runs"]]
+    return [(row["expert_labels"], y) for y in row.get(key + "s", [row[key]])]
 
 
 def save_plot(rows: list[dict[str, Any]], targets: list[dict[str, Any]], path: str | Path) -> Path:
@@ -281,8 +282,8 @@ def save_plot(rows: list[dict[str, Any]], targets: list[dict[str, Any]], path: s
                 continue
             colour = "k" if method == "bc" else f"C{i}"
             for r in pts:
-                ys = each_figure(r, key)
-                ax.scatter([r["expert_labels"]] * len(ys), ys, s=7, color=colour, alpha=0.3, lw=0)
+                xs, ys = zip(*each_figure(r, key))
+                ax.scatter(xs, ys, s=7, color=colour, alpha=0.3, lw=0)
             ax.plot([r["expert_labels"] for r in pts], [r[key] for r in pts], "o-" if method == "bc" else ".-",
                     color=colour, ms=4, lw=1.2, label="bc" if method == "bc" else f"{method} {sampler}")
         ax.axhline(level, color="0.4", ls="--", lw=0.8, label=f"{FRACTION:.0%} of expert")
