@@ -139,6 +139,7 @@ def test_bench_dagger_plot_shows_every_env_and_each_points_figures(tmp_path):
     def row(env, method, sampler, labels, success, ret, **more):
         return {"env": env, "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
                 "mean_return": ret, "expert_success_rate": 1.0 if env == "a" else 0.0, "expert_mean_return": 100.0, **more}
+
     def runs(*pairs):
         return [{"expert_labels": n, "success_rate": s} for n, s in pairs]
     rows = [row("a", "bc", "uniform", 100, 0.5, 5.0, runs=runs((90, 0.4), (110, 0.6))),
