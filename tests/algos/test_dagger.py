@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from ilkit.algos.dagger import (DaggerConfig, DaggerRun, beta_schedule, intervention_segments, pre_intervention_flags,
-                                record_rollout)
+from ilkit.algos.corrections import buffers, intervention_segments, pre_intervention_flags, record_rollout
+from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule
 from ilkit.data import Dataset
 from ilkit.data.normalizer import Normalizer
 from ilkit.envs.registry import make_env, make_expert
@@ -77,9 +77,7 @@ def test_intervention_segments_and_pre_intervention_tags():
 
 def test_record_rollout_writes_only_expert_segments_with_exact_tags(tmp_path):
     run = DaggerRun(DaggerConfig(env="track", gate="auto", **TINY), tmp_path / "run")
-    from ilkit.algos.dagger import _buffers
-
-    corr, roll = _buffers(tmp_path / "run", run.info)
+    corr, roll = buffers(tmp_path / "run", run.info)
     T = 13
     acted = np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 1, 0], bool)
     obs = np.arange(T * 2, dtype=np.float32).reshape(T, 2)

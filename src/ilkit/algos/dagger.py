@@ -8,6 +8,7 @@ A run directory holds everything a round needs, written crash-safely::
                              (source policy, DAgger) or expert-driven segments (source intervention)
     RUNDIR/rollouts/         every executed rollout (source policy) with per-step flags; a rollout's
                              line here is the commit point of its corrections (it lists them)
+                             (both written by ``ilkit.algos.corrections``)
     RUNDIR/round_NNN/        the policy trained in round N (RUNDIR itself holds the latest)
     RUNDIR/rounds.jsonl      one line per finished round (the commit point of a round); rounds.csv
     RUNDIR/success_vs_labels.png
@@ -32,10 +33,11 @@ import numpy as np
 import torch
 
 from ilkit.algos.bc import TrainConfig, fit_normalizer, policy_config_for, train
+from ilkit.algos.corrections import buffers, concat_steps, record_rollout
 from ilkit.collect.gates import action_deviation, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
-from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
+from ilkit.data.schema import DatasetInfo
 from ilkit.data.samplers import make_sampler
 from ilkit.data.windows import Windows
 from ilkit.envs.registry import env_spec, make_env, make_expert
@@ -147,70 +149,6 @@ class DaggerConfig:
             raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:
             raise IlkitError("--demos must be >= 1 (or give --data DIR)")
-
-
-# ---- datasets ------------------------------------------------------------------------------------------
-def _flag() -> Feature:
-    return Feature("bool", (1,))
-
-
-def _buffers(root: Path, base: DatasetInfo) -> tuple[Dataset, Dataset]:
-    act = base.action
-    corr = DatasetInfo(base.env_id, base.fps, {OBS: base.obs, ACTION: act, "action.executed": act, "expert_acted": _flag()}, extra=base.extra)
-    roll = DatasetInfo(base.env_id, base.fps, {OBS: base.obs, ACTION: act, "action.expert": act, "action.learner": act,
-                                                "expert_acted": _flag(), "pre_intervention": _flag()}, extra=base.extra)
-    return Dataset.create(root / "corrections", corr, exist_ok=True), Dataset.create(root / "rollouts", roll, exist_ok=True)
-
-
-def intervention_segments(flags: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs of True in a (T,) flag array as [start, end) step pairs."""
-    f = np.concatenate([[False], np.asarray(flags, dtype=bool).reshape(-1), [False]])
-    d = np.diff(f.astype(np.int8))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
-
-
-def pre_intervention_flags(segments: list[tuple[int, int]], length: int, pre_steps: int) -> np.ndarray:
-    """(T,) True on the ``pre_steps`` learner steps just before each intervention starts."""
-    out = np.zeros(length, dtype=bool)
-    prev_end = 0
-    for s, e in segments:
-        out[max(prev_end, s - pre_steps):s] = True
-        prev_end = e
-    return out
-
-
-def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_index: int, gated: bool,
-                   pre_steps: int, interface: str, tau: float, discrete: bool) -> dict[str, Any]:
-    """Writes one rollout's corrections, then its rollouts line (the commit point); returns its stats."""
-    ea, la, acted = res.extras["expert_action"], res.extras["learner_action"], res.extras["expert_acted"].astype(bool)
-    T = res.length
-    segments = intervention_segments(acted) if gated else [(0, T)]
-    base = {"round": round_index, "rollout_seed": res.seed}
-    indices = []
-    for k, (s, e) in enumerate(segments):
-        meta = corr.add_episode(res.obs[s:e], ea[s:e], res.rewards[s:e], res.terminated[s:e], res.truncated[s:e],
-                                source="intervention" if gated else "policy", interface=interface, seed=res.seed,
-                                success=None, tags={**base, "segment": k, "intervention_start": s, "intervention_end": e},
-                                extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
-        indices.append(meta.index)
-    pre = pre_intervention_flags(segments, T, pre_steps) if gated else np.zeros(T, dtype=bool)
-    dev = np.array([action_deviation(la[t], ea[t], discrete) for t in range(T)])
-    stats = {**base, "corrections": indices, "labels": int(sum(e - s for s, e in segments)),
-             "intervention_segments": [[s, e] for s, e in segments] if gated else [],
-             "pre_intervention_steps": np.flatnonzero(pre).tolist(), "disagree_steps": int((dev > tau).sum()),
-             "steps": T, "expert_steps": int(acted.sum()), "return": res.total_return}
-    roll.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="policy", interface="scripted",
-                     success=res.success, seed=res.seed, tags=stats,
-                     extra={"action.expert": ea, "action.learner": la, "expert_acted": acted, "pre_intervention": pre})
-    return stats
-
-
-def concat_steps(parts: list[StepArrays]) -> StepArrays:
-    """Concatenates step arrays of several datasets (episode indices shifted, metas appended)."""
-    offsets = np.cumsum([0] + [len(p.metas) for p in parts])[:-1]
-    return StepArrays(obs=np.concatenate([p.obs for p in parts]), action=np.concatenate([p.action for p in parts]),
-                      episode=np.concatenate([p.episode + o for p, o in zip(parts, offsets)]),
-                      metas=[m for p in parts for m in p.metas])
 
 
 # ---- the run -------------------------------------------------------------------------------------------
@@ -374,7 +312,7 @@ class DaggerRun:
             tmp.write_text(json.dumps(asdict(cfg), indent=2) + "\n")
             os.replace(tmp, saved)
         demos = self.demos()
-        corr, roll = _buffers(self.root, self.info)
+        corr, roll = buffers(self.root, self.info)
         rows = self.finished_rounds()
         schedule = beta_schedule(cfg.beta)
         for r in range(len(rows), cfg.rounds + 1):
