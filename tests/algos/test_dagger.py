@@ -231,7 +231,7 @@ def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
     with pytest.raises(IlkitError, match="teleop device"):
         DaggerRun(DaggerConfig(env="track", gate="human", **TINY), tmp_path / "h")
     assert not (tmp_path / "h").exists()
-    for bad in (dict(retrain="warm"), dict(gate="robot"), dict(beta="linear:-1")):
+    for bad in (dict(retrain="warm"), dict(gate="robot"), dict(beta="linear:-1"), dict(risk="sometimes")):
         with pytest.raises(IlkitError):
             DaggerConfig(env="track", **bad)
     with pytest.raises(IlkitError, match="dagger.json"):
@@ -248,3 +248,13 @@ def test_an_ensemble_init_run_is_a_one_line_error(tmp_path):
     cfg = DaggerConfig(env="track", data=str(tmp_path / "demos"), init_run=str(tmp_path / "ens"), rounds=1, **TINY)
     with pytest.raises(IlkitError, match="an ensemble; DAgger starts from a single policy"):
         DaggerRun(cfg, tmp_path / "run").run()
+
+
+def test_risk_none_leaves_the_gate_only_the_action_deviation(tmp_path):
+    from ilkit.envs.registry import env_spec
+
+    tiny = {**TINY, "env_kwargs": {}}
+    on = DaggerRun(DaggerConfig(env="fork", gate="auto", **tiny), tmp_path / "on")
+    off = DaggerRun(DaggerConfig(env="fork", gate="auto", risk="none", **tiny), tmp_path / "off")
+    assert on.risk is env_spec("fork").risk is not None
+    assert off.risk is None

@@ -69,20 +69,20 @@ def test_bench_dagger_quick_rows_have_the_issue_keys(tmp_path):
     assert all(r["expert_success_rate"] == 1.0 for r in rows)
 
 
-def test_bench_dagger_methods_rollout_cap_beta_and_retrain(tmp_path):
+def test_bench_dagger_methods_rollout_cap_beta_retrain_and_risk(tmp_path):
     cfg = BenchConfig.quick()
     cfg.env_kwargs, cfg.methods, cfg.rollout_steps, cfg.beta = {"horizon": 10}, ("dagger",), 4, "constant:0.5"
-    cfg.retrain, cfg.finetune_steps = "finetune", 5
+    cfg.retrain, cfg.finetune_steps, cfg.risk = "finetune", 5, "none"
     rows, verdict, _ = run_bench(["track"], cfg, tmp_path)
     assert {r["method"] for r in rows} == {"bc", "dagger"} and [v["method"] for v in verdict] == ["dagger"] * 2
     run = tmp_path / "track" / "dagger-uniform"
     assert {m.length for m in Dataset(run / "rollouts").episodes} == {4}  # cut at --rollout-steps; the horizon is 10
     saved = json.loads((run / "dagger.json").read_text())
-    assert (saved["beta"], saved["retrain"], saved["finetune_steps"]) == ("constant:0.5", "finetune", 5)
+    assert (saved["beta"], saved["retrain"], saved["finetune_steps"], saved["risk"]) == ("constant:0.5", "finetune", 5, "none")
     assert [json.loads(x)["beta"] for x in (run / "rounds.jsonl").read_text().splitlines()] == [None, 0.5]
     for bad in (dict(methods=("bc",)), dict(methods=()), dict(rollout_steps=0), dict(beta="constant:2"), dict(retrain="warm"),
-                dict(finetune_steps=5)):
-        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps"):
+                dict(finetune_steps=5), dict(risk="always")):
+        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps|--risk"):
             BenchConfig(**bad)
 
 

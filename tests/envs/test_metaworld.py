@@ -69,3 +69,45 @@ def test_relative_observation_appends_goal_and_object_offsets():
     rel.close()
     with pytest.raises(IlkitError, match="obs must be one of full, relative, got 'rel'"):
         make_env("metaworld/reach-v3", obs="rel")
+
+
+def reach_obs(hand, prev, goal) -> np.ndarray:
+    obs = np.zeros(39, dtype=np.float32)
+    obs[0:3], obs[18:21], obs[36:39] = hand, prev, goal
+    return obs
+
+
+def test_reach_risk_fires_on_a_stop_or_a_retreat_short_of_the_goal_only():
+    from ilkit.envs.metaworld import reach_risk
+
+    goal = np.array([0.0, 0.8, 0.2])
+    short = goal + [0.0, 0.0, 0.02]  # the hand 2 cm above the goal: fingertips 2.5 cm below it, inside
+    far = goal - [0.0, 0.1, 0.0]
+    assert reach_risk(reach_obs(far, far, goal)) is False, "the first frame after reset has not moved yet"
+    assert reach_risk(reach_obs(far, far - [0.0, 0.0001, 0.0], goal)) is True, "stopped 10 cm short"
+    assert reach_risk(reach_obs(far, far - [0.0, 0.005, 0.0], goal)) is False, "moving toward the goal"
+    assert reach_risk(reach_obs(far, far + [0.0, 0.005, 0.0], goal)) is True, "moving away from it"
+    assert reach_risk(reach_obs(short, short - [0.0, 0.0001, 0.0], goal)) is False, "stopped, but the fingertips are in"
+    below = goal - [0.0, 0.0, 0.02]  # the hand 2 cm *below* the goal leaves the fingertips 6.5 cm from it
+    assert reach_risk(reach_obs(below, below - [0.0, 0.0001, 0.0], goal)) is True
+
+
+def test_reach_risk_never_fires_on_the_expert_and_only_reach_has_one(reach):
+    from ilkit.envs.metaworld import reach_risk
+    from ilkit.envs.registry import env_spec
+
+    assert env_spec("metaworld/reach-v3").risk is reach_risk and env_spec("metaworld/push-v3").risk is None
+    expert = make_expert("metaworld/reach-v3", reach)
+    for seed in (0, 1, 1000):
+        obs, _ = reach.reset(seed=seed)
+        fired = [reach_risk(obs)]
+        for _ in range(500):
+            obs, _, term, trunc, info = reach.step(expert.act(obs))
+            fired.append(reach_risk(obs))
+            if term or trunc:
+                break
+        assert info["is_success"] and not any(fired), f"seed {seed}"
+        # the same start, the hand left where it is: the stop is seen within a few steps
+        obs, _ = reach.reset(seed=seed)
+        stopped = [reach_risk(reach.step(np.zeros(4, dtype=np.float32))[0]) for _ in range(5)]
+        assert any(stopped), f"seed {seed}"

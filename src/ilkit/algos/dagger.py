@@ -50,6 +50,7 @@ from ilkit.policies.renormalize import refit_observation_normalizer
 
 
 RETRAIN_MODES = ("scratch", "finetune")
+RISK_MODES = ("env", "none")
 TRAIN_SEED_STRIDE = 1000
 """Training-seed offset between the policies of one round (``train_seeds`` > 1); rounds differ by 1."""
 
@@ -60,6 +61,12 @@ def check_retrain(retrain: str, finetune_steps: int | None) -> None:
         raise IlkitError(f"--retrain {retrain!r}: use {' or '.join(RETRAIN_MODES)}")
     if finetune_steps is not None and (retrain != "finetune" or finetune_steps < 1):
         raise IlkitError(f"--finetune-steps {finetune_steps}: needs --retrain finetune and a count >= 1")
+
+
+def check_risk(risk: str) -> None:
+    """One-line error for ``--risk`` (shared by ilkit dagger and bench dagger)."""
+    if risk not in RISK_MODES:
+        raise IlkitError(f"--risk {risk!r}: use {' or '.join(RISK_MODES)}")
 
 
 def beta_schedule(spec: str) -> Callable[[int], float]:
@@ -110,6 +117,9 @@ class DaggerConfig:
     """Action deviation counted as disagreement, and the auto gate's take-over threshold."""
     recover_steps: int = 5
     """Auto gate: safe, agreeing steps before handing control back."""
+    risk: str = "env"
+    """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
+    action deviation."""
     pre_steps: int = 5
     """Learner steps before an intervention tagged ``pre_intervention``."""
     rollout_steps: int | None = None
@@ -141,6 +151,7 @@ class DaggerConfig:
         check_retrain(self.retrain, self.finetune_steps)
         if self.gate not in ("none", "auto", "human"):
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
+        check_risk(self.risk)
         if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
             raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
         if self.train_seeds < 1:
@@ -159,7 +170,7 @@ class DaggerRun:
         self.cfg, self.root = config, Path(root)
         self.on_rollout = on_rollout  # test hook: called after each committed rollout
         spec = env_spec(config.env)
-        self.risk = spec.risk
+        self.risk = spec.risk if config.risk == "env" else None
         probe = make_env(config.env, **config.env_kwargs)
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
         make_expert(config.env, probe, config.expert)  # fail early: unknown expert

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger import TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_retrain, mean_evaluations
+from ilkit.algos.dagger import TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_retrain, check_risk, mean_evaluations
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
@@ -59,6 +59,8 @@ class BenchConfig:
     """Executor of every policy's chunks, in rollouts and evaluation (``ilkit train --execute``)."""
     eval_episodes: int = 40
     tau: float = 0.3
+    risk: str = "env"
+    """HG-DAgger's auto gate: ``env`` also takes over on the env's risk predicate, ``none`` on action deviation only."""
     rollout_steps: int | None = None
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
@@ -90,6 +92,7 @@ class BenchConfig:
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
         check_retrain(self.retrain, self.finetune_steps)
+        check_risk(self.risk)
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
@@ -149,7 +152,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, risk=cfg.risk, rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,

@@ -20,6 +20,13 @@ makes a goal-to-action map easy to learn from few goals. The expert reads the fi
 and the object's orientation (``ilkit train --obs-dims 3,7:11,39:48``): no absolute position, so what it
 learns at 10 goals carries to the next. Every scripted expert of the default tasks acts on offsets
 only (object - hand, goal - hand), so nothing it needs is hidden.
+
+``reach-v3`` has a risk predicate for HG-DAgger's auto gate (``reach_risk``): the hand has stopped, or
+moves away from the goal, before the fingertips are there. Reach measures success at the fingertips'
+centre, 4.5 cm below the hand the observation reports, and the scripted expert steers the hand onto
+the goal; so the fingertips end 4.5 cm from it, inside the 5 cm radius by 5 mm. A learner whose hand
+stops 1-3 cm short of the goal therefore fails, while its actions stay within a few hundredths of
+the expert's (too close for an action-deviation gate to tell from noise).
 """
 
 from __future__ import annotations
@@ -42,12 +49,38 @@ OBS_MODES = ("full", "relative")
 BASE_DIM = 39
 HAND, OBJECT, GOAL = slice(0, 3), slice(4, 7), slice(36, 39)
 RELATIVE_POLICY_DIMS = (3, 7, 8, 9, 10, *range(BASE_DIM, BASE_DIM + 9))
+PREV_HAND = slice(18, 21)
+TCP_OFFSET = np.array([0.0, 0.0, -0.045])
+"""The fingertips' centre (where reach's success is measured) relative to the observed hand (measured: z -0.045, y 0-0.005)."""
+REACH_RADIUS = 0.05
+"""Meta-World reach-v3's success radius around the goal."""
+STALL_SPEED = 5e-4
+"""Hand travel per step (m) under which ``reach_risk`` calls the hand stopped. The expert's slowest step after
+its first two, over evaluation seeds 1000-1039, is 6.3e-4 (its last, just before success)."""
 
 
 def relative_features(obs: np.ndarray) -> np.ndarray:
     """goal - hand, object - hand, goal - object (each xyz) of Meta-World observations ``(..., 39)``."""
     hand, obj, goal = obs[..., HAND], obs[..., OBJECT], obs[..., GOAL]
     return np.concatenate([goal - hand, obj - hand, goal - obj], axis=-1)
+
+
+def reach_risk(obs: Any) -> bool:
+    """reach-v3's supervisor: True when the hand stopped (or moves away from the goal) short of success.
+
+    Reads hand, previous hand and goal from the first 39 dimensions. The first frame after a reset (hand
+    equal to its previous copy) is not a stop; neither is a hand whose fingertips are within the radius.
+    """
+    o = np.asarray(obs, dtype=np.float64).reshape(-1)
+    hand, prev, goal = o[HAND], o[PREV_HAND], o[GOAL]
+    if np.array_equal(hand, prev) or np.linalg.norm(hand + TCP_OFFSET - goal) <= REACH_RADIUS:
+        return False
+    v = hand - prev
+    return bool(np.linalg.norm(v) < STALL_SPEED or float(v @ (goal - hand)) < 0.0)
+
+
+RISKS = {"reach-v3": reach_risk}
+"""Tasks with a risk predicate for HG-DAgger's auto gate."""
 
 
 def _import_metaworld(env: str) -> Any:
@@ -175,4 +208,4 @@ def spec_for(task: str) -> EnvSpec:
     if task not in names:
         near = [n for n in names if task.split("-")[0] in n][:6] or names[:6]
         raise IlkitError(f"unknown Meta-World task {task!r}: use one of {', '.join(near)}, ... ({len(names)} tasks)")
-    return EnvSpec(f"metaworld/{task}", _make(task), MetaWorldExpert)
+    return EnvSpec(f"metaworld/{task}", _make(task), MetaWorldExpert, risk=RISKS.get(task))
