@@ -79,6 +79,8 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["dagger", "fork", "--out", "/tmp/never-made", "--rollout-steps", "0"], "--rollout-steps must be >= 1"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--train-seeds", "0"], "--train-seeds must be >= 1"),
         (["bench", "dagger", "--envs", "fork", "--train-seeds", "0"], "bench dagger: --train-seeds 0"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--gate", "auto", "--risk", "often"], "--risk 'often': use env or none"),
+        (["bench", "dagger", "--envs", "fork", "--risk", "often"], "--risk 'often': use env or none"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
     ],
 )

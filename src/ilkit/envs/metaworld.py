@@ -55,8 +55,9 @@ TCP_OFFSET = np.array([0.0, 0.0, -0.045])
 REACH_RADIUS = 0.05
 """Meta-World reach-v3's success radius around the goal."""
 STALL_SPEED = 5e-4
-"""Hand travel per step (m) under which ``reach_risk`` calls the hand stopped. The expert's slowest step after
-its first two, over evaluation seeds 1000-1039, is 6.3e-4 (its last, just before success)."""
+"""Hand travel per step (m) under which ``reach_risk`` calls the hand stopped. The expert's slowest steps are its
+first, from rest (about 7e-4 at seed 0), and its last before success (6.3e-4 at the least on seeds 1000-1039).
+Over seeds 0-99 and 1000-1039 (6,660 expert steps) ``reach_risk`` never fires."""
 
 
 def relative_features(obs: np.ndarray) -> np.ndarray:
