@@ -58,3 +58,14 @@ def test_fork_risk_fires_near_obstacle_and_edge_only():
     assert fork_risk(np.array([0.0, 4.5, 0.0, 1.0, 0.1, 0.5])) is True
     assert fork_risk(np.array([1.7, 3.0, 0.0, 1.0, -1.7, 2.0])) is True
     assert fork_risk(np.array([1.0, 5.0, 0.0, 1.0, -1.0, 0.0])) is False  # the expert's passing distance
+
+
+def test_batched_deviations_match_the_per_step_ones():
+    from ilkit.collect.gates import action_deviations
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(6, 4)), rng.normal(size=(6, 4))
+    np.testing.assert_allclose(action_deviations(a, b), [action_deviation(x, y) for x, y in zip(a, b)])
+    da, db = np.array([0, 1, 2, 3]), np.array([0, 2, 2, 1])
+    assert action_deviations(da, db, discrete=True).tolist() == [0.0, 1.0, 0.0, 1.0]
+    assert action_deviations(np.zeros((0, 4)), np.zeros((0, 4))).shape == (0,)

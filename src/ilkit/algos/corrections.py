@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ilkit.collect.gates import action_deviation
+from ilkit.collect.gates import action_deviations
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
 from ilkit.execute.rollout import EpisodeResult
@@ -63,7 +63,7 @@ def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_in
                                 extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
         indices.append(meta.index)
     pre = pre_intervention_flags(segments, T, pre_steps) if gated else np.zeros(T, dtype=bool)
-    dev = np.array([action_deviation(la[t], ea[t], discrete) for t in range(T)])
+    dev = action_deviations(la, ea, discrete)
     stats = {**base, "corrections": indices, "labels": int(sum(e - s for s, e in segments)),
              "intervention_segments": [[s, e] for s, e in segments] if gated else [],
              "pre_intervention_steps": np.flatnonzero(pre).tolist(), "disagree_steps": int((dev > tau).sum()),

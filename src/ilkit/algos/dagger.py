@@ -34,7 +34,7 @@ import torch
 
 from ilkit.algos.bc import TrainConfig, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
-from ilkit.collect.gates import action_deviation, make_gate
+from ilkit.collect.gates import action_deviations, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.schema import DatasetInfo
@@ -308,7 +308,7 @@ class DaggerRun:
         cfg = self.cfg
         res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
                            list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
-        dev = np.concatenate([[action_deviation(a, b, self.discrete) for a, b in zip(r.extras["learner_action"], r.extras["expert_action"])] for r in res])
+        dev = np.concatenate([action_deviations(r.extras["learner_action"], r.extras["expert_action"], self.discrete) for r in res])
         return {"success_rate": float(np.mean([r.success for r in res])), "mean_return": float(np.mean([r.total_return for r in res])),
                 "disagreement": float(np.mean(dev > cfg.tau))}
 

@@ -29,12 +29,18 @@ class Gate(Protocol):
     def update(self, obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> bool: ...
 
 
-def action_deviation(learner_action: Any, expert_action: Any, discrete: bool = False) -> float:
-    """||a_learner - a_expert|| (Euclidean); for discrete actions 1.0 when the choices differ, else 0.0."""
-    a, b = np.asarray(learner_action).reshape(-1), np.asarray(expert_action).reshape(-1)
+def action_deviations(learner_actions: Any, expert_actions: Any, discrete: bool = False) -> np.ndarray:
+    """(T,) ||a_learner - a_expert|| per step of (T, ...) action arrays; discrete: 1.0 where the choices differ."""
+    a, b = np.asarray(learner_actions), np.asarray(expert_actions)
+    a, b = a.reshape(len(a), int(np.prod(a.shape[1:]))), b.reshape(len(b), int(np.prod(b.shape[1:])))
     if discrete:
-        return float(np.any(a != b))
-    return float(np.linalg.norm(a.astype(np.float64) - b.astype(np.float64)))
+        return np.any(a != b, axis=1).astype(np.float64)
+    return np.linalg.norm(a.astype(np.float64) - b.astype(np.float64), axis=1)
+
+
+def action_deviation(learner_action: Any, expert_action: Any, discrete: bool = False) -> float:
+    """||a_learner - a_expert|| (Euclidean) of one step; for discrete actions 1.0 when the choices differ, else 0.0."""
+    return float(action_deviations(np.asarray(learner_action)[None], np.asarray(expert_action)[None], discrete)[0])
 
 
 class AutoGate:
