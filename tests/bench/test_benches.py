@@ -31,26 +31,58 @@ def test_compounding_rows_use_the_geometric_mean_of_the_repeats(tmp_path):
     assert geometric_mean([1e-2, 1e2]) == pytest.approx(1.0)
 
 
-def row(method, sampler, labels, success):
-    return {"env": "e", "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
-            "mean_return": success, "expert_success_rate": 1.0, "expert_mean_return": 1.0}
+def row(method, sampler, labels, success, demos=None):
+    r = {"env": "e", "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
+         "mean_return": success, "expert_success_rate": 1.0, "expert_mean_return": 1.0}
+    return r if demos is None else {**r, "demos": demos}
 
 
 def test_verdicts_compare_labels_to_reach_95_percent():
-    rows = [row("bc", "uniform", n, s) for n, s in ((100, 0.5), (200, 0.8), (400, 0.96))]
+    rows = [row("bc", "uniform", n, s, d) for n, s, d in ((100, 0.5, 1), (200, 0.8, 2), (400, 0.96, 3))]  # BC needs 400 exactly
     rows += [row("dagger", "uniform", 100, 0.6), row("dagger", "uniform", 200, 0.97)]  # 200 <= 400/2: pass
     rows += [row("dagger", "balanced:0.5", 300, 0.99)]  # 300 > 200: fail
     rows += [row("hg-dagger", s, 150, 0.5) for s in ("uniform", "balanced:0.5")]  # never: fail
     rows += [{**row("hg-dagger", "uniform", 90, 1.0), "round": 0}]  # round 0 is BC on the starting demos: not credited
     assert labels_to_reach([r for r in rows if r["method"] == "bc"], True) == 400
-    got = {(v["method"], v["sampler"]): v["pass"] for v in verdicts(rows)}
-    assert got == {("dagger", "uniform"): True, ("dagger", "balanced:0.5"): False,
-                   ("hg-dagger", "uniform"): False, ("hg-dagger", "balanced:0.5"): False}
+    # a mean of three rates that is 0.95 exactly, though floating point makes it 0.9499999999999998
+    assert labels_to_reach([row("bc", "uniform", 300, (0.9 + 1.0 + 0.95) / 3)], True) == 300
+    got = {(v["method"], v["sampler"]): v["verdict"] for v in verdicts(rows)}
+    assert got == {("dagger", "uniform"): "PASS", ("dagger", "balanced:0.5"): "FAIL",
+                   ("hg-dagger", "uniform"): "FAIL", ("hg-dagger", "balanced:0.5"): "FAIL"}
+    assert all(v["pass"] == (v["verdict"] == "PASS") for v in verdicts(rows))
     # Without a success signal, every curve is measured on one scale: from the env's worst return to the expert's.
     ret = [{**r, "expert_success_rate": 0.0, "mean_return": r["success_rate"]} for r in rows]
     ret += [{**row("dagger", "uniform", 50, 0.0), "round": 1, "expert_success_rate": 0.0, "mean_return": -9.0}]
-    got = {(v["method"], v["sampler"]): (v["pass"], v["labels"]) for v in verdicts(ret)}
-    assert got[("dagger", "uniform")] == (False, 100) and got[("hg-dagger", "uniform")] == (False, 150)  # BC needs 100 here
+    got = {(v["method"], v["sampler"]): (v["verdict"], v["labels"]) for v in verdicts(ret)}
+    assert got[("dagger", "uniform")] == ("FAIL", 100) and got[("hg-dagger", "uniform")] == ("FAIL", 150)  # BC needs <= 100 here
+
+
+def test_verdicts_read_bcs_grid_as_a_bracket():
+    method = [row("dagger", "uniform", 150, 0.97), row("dagger", "balanced:0.5", 90, 0.97),
+              row("hg-dagger", "uniform", 250, 0.97), row("hg-dagger", "balanced:0.5", 140, 0.5)]
+
+    def got(bc):
+        return {(v["method"], v["sampler"]): v["verdict"] for v in verdicts(bc + method)}, verdicts(bc + method)[0]
+
+    # BC misses at 2 demos (200 labels) and reaches at 5 (400): it needs 201-400, so 150 labels may or may not be half.
+    v, first = got([row("bc", "uniform", 200, 0.8, 2), row("bc", "uniform", 400, 0.96, 5)])
+    assert v == {("dagger", "uniform"): "UNDECIDED", ("dagger", "balanced:0.5"): "PASS",
+                 ("hg-dagger", "uniform"): "FAIL", ("hg-dagger", "balanced:0.5"): "FAIL"}
+    assert (first["bc_labels"], first["bc_labels_lower"]) == (400, 200)
+    assert "BC needs 201-400 (between 2 and 5 demos): UNDECIDED" in first["line"] and "--bc-demos" in first["line"]
+    # Consecutive demo counts settle it: BC needs 400.
+    v, first = got([row("bc", "uniform", 200, 0.8, 4), row("bc", "uniform", 400, 0.96, 5)])
+    assert v[("dagger", "uniform")] == "PASS" and "BC needs 400 (5 demos; 4 miss): PASS" in first["line"]
+    # BC never reaches it within 400 labels: it needs more, so within 200 passes; beyond, the grid cannot tell.
+    v, first = got([row("bc", "uniform", 200, 0.8, 4), row("bc", "uniform", 400, 0.9, 5)])
+    assert v == {("dagger", "uniform"): "PASS", ("dagger", "balanced:0.5"): "PASS",
+                 ("hg-dagger", "uniform"): "UNDECIDED", ("hg-dagger", "balanced:0.5"): "FAIL"}
+    assert first["bc_labels"] is None and first["bc_labels_lower"] == 400
+    # BC's smallest budget already reaches it: BC may need fewer, so nothing passes, and within half is undecided.
+    v, first = got([row("bc", "uniform", 200, 0.96, 2), row("bc", "uniform", 400, 0.97, 5)])
+    assert v[("dagger", "balanced:0.5")] == "UNDECIDED" and v[("dagger", "uniform")] == "FAIL"
+    undecided = next(x for x in verdicts([row("bc", "uniform", 200, 0.96, 2)] + method) if x["verdict"] == "UNDECIDED")
+    assert "at most 200 (its smallest budget" in first["line"] and "add smaller demo counts" in undecided["line"]
 
 
 def test_unresolvable_envs_are_skipped():
@@ -115,6 +147,7 @@ def test_bench_dagger_repeats_average_seeds_and_keep_each_seed(tmp_path):
                      for s in (0, REPEAT_STRIDE)]
     assert not episode_seeds[0] & episode_seeds[1]  # independent repeats: no demo episode in common
     assert all(len(v["per_seed"]) == 2 and "(per seed: " in v["line"] for v in verdict)
+    assert all(set(v["per_seed"]) <= {"PASS", "FAIL", "UNDECIDED"} for v in verdict)
     with pytest.raises(IlkitError, match="--repeats 0"):
         BenchConfig(repeats=0)
 

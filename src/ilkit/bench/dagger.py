@@ -9,8 +9,10 @@ run is repeated at independent seeds and every row is the mean of the repeats' r
 from different seeds; in DAgger the first of them drives the next round's rollouts.
 
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
-success signal) with at most half the labels BC needs. When BC never reaches it, BC needs more than
-its largest budget L, and a method passes only if it gets there within L / 2 (a conservative test).
+success signal) with at most half the labels BC needs. BC's grid of demo counts only brackets what
+BC needs (between the last budget that misses and the first that reaches; beyond the largest budget
+L when none reaches), so a verdict is PASS only when the method is within half the bracket's lower
+end, FAIL when it needs more than half the upper end, and UNDECIDED in between (refine --bc-demos).
 A method's round 0 is BC on its starting demos, so it is credited only from round 1 on.
 """
 
@@ -34,6 +36,8 @@ from ilkit.execute.executors import make_executor
 SAMPLERS = ("uniform", "balanced:0.5")
 METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
 FRACTION = 0.95
+TOLERANCE = 1e-9
+"""Slack in "reaches FRACTION of the expert": floating-point rounding of means must not decide a verdict."""
 PER_POINT = ("expert_labels", "success_rate", "mean_return", "success_rates", "mean_returns")
 """What a bench row takes from a DAgger round's row (the per-training-seed lists only with train_seeds > 1)."""
 REPEAT_STRIDE = 1_000_000
@@ -61,6 +65,8 @@ class BenchConfig:
     tau: float = 0.3
     risk: str = "env"
     """HG-DAgger's auto gate: ``env`` also takes over on the env's risk predicate, ``none`` on action deviation only."""
+    gate_window: int = 1
+    """HG-DAgger's auto gate: steps its deviation is averaged over before the comparison with ``tau``."""
     rollout_steps: int | None = None
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
@@ -89,6 +95,7 @@ class BenchConfig:
         bad = [f"{k} {v}" for k, v in counts.items() if v < 1]
         bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
+        bad += [f"--gate-window {self.gate_window}"] if self.gate_window < 1 else []
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
         check_retrain(self.retrain, self.finetune_steps)
@@ -152,7 +159,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, risk=cfg.risk, rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, risk=cfg.risk, rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
@@ -191,35 +198,74 @@ def labels_to_reach(rows: list[dict[str, Any]], use_success: bool, lo: float | N
     if lo is None and rows:
         lo = min(x["mean_return"] for x in rows)
     hits = []
-    for r in rows:
+    for r in rows:  # TOLERANCE: a mean of rates such as (0.9 + 1.0 + 0.95) / 3 is 0.95 to within rounding, not below it
         if use_success:
-            ok = r["success_rate"] >= FRACTION * r["expert_success_rate"]
+            ok = r["success_rate"] >= FRACTION * r["expert_success_rate"] - TOLERANCE
         else:
-            ok = r["mean_return"] - lo >= FRACTION * (r["expert_mean_return"] - lo)
+            ok = r["mean_return"] - lo >= FRACTION * (r["expert_mean_return"] - lo) - TOLERANCE
         if ok:
             hits.append(r["expert_labels"])
     return min(hits) if hits else None
 
 
+def bc_bracket(bc: list[dict[str, Any]], use_success: bool, lo: float) -> tuple[int | None, int, str]:
+    """What BC's grid says about the labels BC needs: (upper, lower, words).
+
+    ``upper`` is the fewest labels at which a BC point reaches the line (None: none does). BC's need lies
+    above ``lower``, the labels of the largest point below ``upper`` that misses it (0 when BC's first
+    point already reaches the line). When the two points are consecutive demo counts, BC's need is
+    ``upper`` exactly; when BC never reaches the line, it needs more than its largest budget, ``lower``.
+    """
+    upper = labels_to_reach(bc, use_success, lo)
+    ordered = sorted(bc, key=lambda r: r["expert_labels"])
+    if upper is None:
+        top = ordered[-1]
+        return None, top["expert_labels"], f"BC never reached it within {top['expert_labels']} ({top.get('demos', '?')} demos)"
+    hit = next(r for r in ordered if r["expert_labels"] == upper)
+    below = [r for r in ordered if r["expert_labels"] < upper]
+    if not below:
+        return upper, 0, f"BC needs at most {upper} (its smallest budget, {hit.get('demos', '?')} demos, already reaches it)"
+    miss = below[-1]
+    if "demos" in hit and "demos" in miss and hit["demos"] - miss["demos"] == 1:
+        return upper, upper, f"BC needs {upper} ({hit['demos']} demos; {miss['demos']} miss)"
+    return upper, miss["expert_labels"], (f"BC needs {miss['expert_labels'] + 1}-{upper} (between {miss.get('demos', '?')} "
+                                          f"and {hit.get('demos', '?')} demos)")
+
+
 def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Pass/fail per (env, method, sampler) against the target."""
+    """PASS / FAIL / UNDECIDED per (env, method, sampler) against the target.
+
+    BC's grid brackets its need (``bc_bracket``): a method passes when it reaches the line within half
+    the bracket's lower end, whatever BC does between its grid points, and fails when it needs more than
+    half the upper end (or never gets there). In between the grid cannot tell: UNDECIDED, and the line
+    names the demo counts to add to ``--bc-demos``. ``pass`` is True only for PASS.
+    """
     out = []
     for env in dict.fromkeys(r["env"] for r in rows):
         er = [r for r in rows if r["env"] == env]
         use_success = er[0]["expert_success_rate"] > 0
         lo = min(r["mean_return"] for r in er)  # one scale for every curve of the env
         bc = [r for r in er if r["method"] == "bc"]
-        bc_need = labels_to_reach(bc, use_success, lo)
-        budget = bc_need if bc_need is not None else max(r["expert_labels"] for r in bc)
+        bc_need, bc_lower, bc_txt = bc_bracket(bc, use_success, lo)
         for method in dict.fromkeys(r["method"] for r in er if r["method"] != "bc"):
             for sampler in SAMPLERS:
                 curve = [r for r in er if r["method"] == method and r["sampler"] == sampler and r.get("round") != 0]
                 need = labels_to_reach(curve, use_success, lo)
-                ok = need is not None and need <= budget / 2
-                bc_txt = f"BC needs {bc_need}" if bc_need is not None else f"BC never reached it within {budget}"
-                out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need, "pass": ok,
+                if need is not None and need <= bc_lower / 2:
+                    verdict = "PASS"
+                elif need is None or (bc_need is not None and need > bc_need / 2):
+                    verdict = "FAIL"
+                else:
+                    verdict = "UNDECIDED"
+                hint = ""
+                if verdict == "UNDECIDED":
+                    hint = " (BC's grid is too coarse here: add " + (
+                        "demo counts between the two above" if bc_need is not None and bc_lower > 0 else
+                        "smaller demo counts" if bc_need is not None else "larger demo counts") + " to --bc-demos)"
+                out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need,
+                            "bc_labels_lower": bc_lower, "verdict": verdict, "pass": verdict == "PASS",
                             "line": f"{env} {method} {sampler}: reaches {FRACTION:.0%} of expert {'success' if use_success else 'return'} "
-                                    f"with {need if need is not None else 'never'} labels; {bc_txt}: {'PASS' if ok else 'FAIL'}"})
+                                    f"with {need if need is not None else 'never'} labels; {bc_txt}: {verdict}{hint}"})
     return out
 
 
@@ -243,14 +289,14 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
 
 
 def with_seed_verdicts(mean: list[dict[str, Any]], per_seed: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """Adds each seed's own pass/fail (``per_seed``) to the verdicts on the mean curves (a single run
+    """Adds each seed's own verdict (``per_seed``) to the verdicts on the mean curves (a single run
     has nothing to add: its verdicts are the mean's)."""
     if len(per_seed) < 2:
         return mean
     out = []
     for i, v in enumerate(mean):
-        seeds = [run[i]["pass"] for run in per_seed]
-        out.append({**v, "per_seed": seeds, "line": v["line"] + f" (per seed: {', '.join('PASS' if p else 'FAIL' for p in seeds)})"})
+        seeds = [run[i]["verdict"] for run in per_seed]
+        out.append({**v, "per_seed": seeds, "line": v["line"] + f" (per seed: {', '.join(seeds)})"})
     return out
 
 
@@ -290,9 +336,14 @@ def save_plot(rows: list[dict[str, Any]], targets: list[dict[str, Any]], path: s
             ax.plot([r["expert_labels"] for r in pts], [r[key] for r in pts], "o-" if method == "bc" else ".-",
                     color=colour, ms=4, lw=1.2, label="bc" if method == "bc" else f"{method} {sampler}")
         ax.axhline(level, color="0.4", ls="--", lw=0.8, label=f"{FRACTION:.0%} of expert")
-        bc_need = next((t["bc_labels"] for t in targets if t["env"] == env), None)
-        if bc_need is not None:
-            ax.axvline(bc_need / 2, color="0.4", ls=":", lw=0.8, label="half of BC's labels")
+        bracket = next(((t["bc_labels_lower"], t["bc_labels"]) for t in targets if t["env"] == env), None)
+        if bracket is not None:
+            lower, upper = bracket
+            if upper is not None and lower < upper:  # BC's grid brackets its need: shade what it cannot tell
+                ax.axvspan(max(lower, 1) / 2, upper / 2, color="0.85", lw=0, label="half of BC's labels (bracket)")
+            else:
+                ax.axvline((upper or lower) / 2, color="0.4", ls=":", lw=0.8,
+                           label="half of BC's labels" if upper is not None else "half of BC's largest budget")
         ax.set_xscale("log")
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
         ax.xaxis.set_minor_formatter(FuncFormatter(lambda x, _: f"{x:g}" if f"{x:.0e}"[0] in "25" else ""))
