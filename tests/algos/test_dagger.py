@@ -258,3 +258,18 @@ def test_risk_none_leaves_the_gate_only_the_action_deviation(tmp_path):
     off = DaggerRun(DaggerConfig(env="fork", gate="auto", risk="none", **tiny), tmp_path / "off")
     assert on.risk is env_spec("fork").risk is not None
     assert off.risk is None
+
+
+def test_gate_window_reaches_the_rollout_gates_and_is_saved(tmp_path):
+    # A learner trained for 20 steps deviates by more than tau 0.01 from the start: window 1 takes over.
+    # A window far longer than the 15-step episode never averages above 0.01 (steps before the episode
+    # count as agreeing), so its gate never takes over and the round adds no labels.
+    rows = {}
+    for window in (1, 10_000):
+        cfg = DaggerConfig(env="track", gate="auto", tau=0.01, gate_window=window, demos=1, rounds=1, episodes_per_round=2, **TINY)
+        rows[window] = DaggerRun(cfg, tmp_path / f"w{window}").run()
+        assert json.loads((tmp_path / f"w{window}" / "dagger.json").read_text())["gate_window"] == window
+    assert rows[1][-1]["correction_labels"] > 0 and rows[1][-1]["interventions"] >= 2
+    assert rows[10_000][-1]["correction_labels"] == 0 and rows[10_000][-1]["interventions"] == 0
+    with pytest.raises(IlkitError, match="--gate-window must be >= 1"):
+        DaggerConfig(env="track", gate="auto", gate_window=0)

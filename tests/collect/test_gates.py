@@ -47,6 +47,21 @@ def test_discrete_deviation_counts_different_choices():
     assert action_deviation(np.array([1]), np.array([3]), discrete=True) == 1.0
 
 
+def test_a_window_takes_over_on_sustained_disagreement_only():
+    g = AutoGate(tau=0.5, recover_steps=5, discrete=True, window=5)
+    #          one-off differences      3 of the last 5 differ      agreeing from here on
+    learner = [1, 0, 0, 1, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    out = [g.update(np.zeros(1), np.array([a]), np.array([0])) for a in learner]
+    # step 6 is the third difference in five; the window still counts 3 of 5 at step 7, then 2 of 5 at
+    # step 8, so steps 8-12 are the five recovered ones and control returns after step 12
+    assert out == [False] * 6 + [True] * 6 + [False] * 4
+    g.reset()  # a new episode forgets the window
+    assert [g.update(np.zeros(1), np.array([1]), np.array([0])) for _ in range(3)] == [False, False, True]
+    assert AutoGate(tau=0.5, discrete=True).update(np.zeros(1), np.array([1]), np.array([0]))  # window 1: one step decides
+    with pytest.raises(IlkitError, match="window"):
+        AutoGate(tau=0.5, window=0)
+
+
 def test_human_gate_says_no_device_in_one_line():
     with pytest.raises(IlkitError, match="no.*teleop|teleop device") as e:
         make_gate("human", tau=0.3, risk=None)

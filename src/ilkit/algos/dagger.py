@@ -117,6 +117,9 @@ class DaggerConfig:
     """Action deviation counted as disagreement, and the auto gate's take-over threshold."""
     recover_steps: int = 5
     """Auto gate: safe, agreeing steps before handing control back."""
+    gate_window: int = 1
+    """Auto gate: steps over which the learner's deviation is averaged before it is compared with ``tau``
+    (1: every step on its own; see ``ilkit.collect.gates.AutoGate``)."""
     risk: str = "env"
     """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
     action deviation."""
@@ -156,6 +159,8 @@ class DaggerConfig:
             raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
         if self.train_seeds < 1:
             raise IlkitError(f"--train-seeds must be >= 1, got {self.train_seeds}")
+        if self.gate_window < 1:
+            raise IlkitError(f"--gate-window must be >= 1, got {self.gate_window}")
         if self.rollout_steps is not None and self.rollout_steps < 1:
             raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:
@@ -294,7 +299,8 @@ class DaggerRun:
             expert = ExpertAgent([make_expert(cfg.env, e, cfg.expert) for e in envs], envs[0].action_space)
             if beta is None:
                 return GatedAgent(learner, expert, lambda: make_gate(cfg.gate, tau=cfg.tau, risk=self.risk,
-                                                                     recover_steps=cfg.recover_steps, discrete=self.discrete))
+                                                                     recover_steps=cfg.recover_steps, discrete=self.discrete,
+                                                                     window=cfg.gate_window))
             return MixtureAgent(learner, expert, beta)
         return make_agent
 

@@ -11,6 +11,7 @@ rollout loop is the same code for both::
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -46,26 +47,36 @@ def action_deviation(learner_action: Any, expert_action: Any, discrete: bool = F
 class AutoGate:
     """A simulated supervisor: takes over on a large deviation or a risky state, hands back once recovered.
 
-    Take-over: ``||a_learner - a_expert|| > tau`` or ``risk(obs)``. Hand-back: after ``recover_steps``
-    consecutive expert-controlled steps in which the state is safe (no risk) and the learner's proposal
-    agrees with the expert (deviation <= ``tau``), so control returns only when the learner would act
-    like the expert from here on.
+    Take-over: the learner deviates (below) or ``risk(obs)``. Hand-back: after ``recover_steps``
+    consecutive expert-controlled steps in which the state is safe (no risk) and the learner does not
+    deviate, so control returns only when the learner would act like the expert from here on.
+
+    The learner deviates when its proposals' mean deviation from the expert's actions over the last
+    ``window`` steps exceeds ``tau`` (steps before the episode's first count as agreeing). With
+    ``window`` 1 that is one step's ``||a_learner - a_expert|| > tau``. A longer window is a supervisor
+    who reacts to sustained disagreement rather than to one step: with discrete actions, where a step's
+    deviation is 0 or 1, ``window`` 5 and ``tau`` 0.5 take over when 3 of the last 5 choices differ.
     """
 
-    def __init__(self, tau: float, risk: RiskPredicate | None = None, recover_steps: int = 5, discrete: bool = False) -> None:
+    def __init__(self, tau: float, risk: RiskPredicate | None = None, recover_steps: int = 5, discrete: bool = False,
+                 window: int = 1) -> None:
         if tau < 0:
             raise IlkitError(f"gate tau must be >= 0, got {tau}")
         if recover_steps < 1:
             raise IlkitError(f"gate recover_steps must be >= 1, got {recover_steps}")
-        self.tau, self.risk, self.recover_steps, self.discrete = float(tau), risk, int(recover_steps), discrete
+        if window < 1:
+            raise IlkitError(f"gate window must be >= 1, got {window}")
+        self.tau, self.risk, self.recover_steps, self.discrete, self.window = float(tau), risk, int(recover_steps), discrete, int(window)
         self.reset()
 
     def reset(self) -> None:
         self.active = False
         self.recovered = 0
+        self.recent: deque[float] = deque(maxlen=self.window)
 
     def update(self, obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> bool:
-        deviates = action_deviation(learner_action, expert_action, self.discrete) > self.tau
+        self.recent.append(action_deviation(learner_action, expert_action, self.discrete))
+        deviates = sum(self.recent) / self.window > self.tau
         risky = bool(self.risk(np.asarray(obs))) if self.risk is not None else False
         if not self.active:
             if deviates or risky:
@@ -77,10 +88,11 @@ class AutoGate:
         return self.active
 
 
-def make_gate(spec: str, *, tau: float, risk: RiskPredicate | None, recover_steps: int = 5, discrete: bool = False) -> AutoGate:
+def make_gate(spec: str, *, tau: float, risk: RiskPredicate | None, recover_steps: int = 5, discrete: bool = False,
+              window: int = 1) -> AutoGate:
     """``auto`` -> AutoGate; ``human`` needs a teleop device, which does not exist yet (one-line error)."""
     if spec == "auto":
-        return AutoGate(tau, risk, recover_steps, discrete)
+        return AutoGate(tau, risk, recover_steps, discrete, window)
     if spec == "human":
         raise IlkitError("--gate human needs a teleop device, and none is available yet (use --gate auto, or --gate none for DAgger)")
     raise IlkitError(f"--gate {spec!r}: use none, auto or human")
