@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
-from ilkit.bench.dagger import (REPEAT_STRIDE, BenchConfig, each_figure, labels_to_reach, mean_rows, resolvable, run_bench,
-                                save_plot, verdicts)
+from ilkit.bench.dagger import (REPEAT_STRIDE, BenchConfig, each_figure, labels_to_reach, mean_rows, refine_bc, resolvable,
+                                run_bench, save_plot, verdicts)
 from ilkit.data import Dataset
 from ilkit.errors import IlkitError
 
@@ -85,6 +85,34 @@ def test_verdicts_read_bcs_grid_as_a_bracket():
     assert "at most 200 (its smallest budget" in first["line"] and "add smaller demo counts" in undecided["line"]
 
 
+def test_refine_bc_bisects_the_bracket_until_the_verdict_is_decided():
+    # BC's true curve: 100 labels a demo, success reaches 0.95 from 13 demos on; the grid has 5 and 20.
+    def bc(n, offset=0.0):
+        return {**row("bc", "uniform", 100 * n, (0.96 if n >= 13 else 0.5) + offset, n), "round": None}
+
+    calls = []
+
+    def train(i, n):
+        calls.append((i, n))
+        return bc(n, 0.01 * i)
+
+    runs = [[bc(5, 0.01 * i), bc(20, 0.01 * i), {**row("hg-dagger", s, 640, 0.97), "round": 1}]
+            for i in range(2) for s in ("uniform",)]
+    for run in runs:
+        run.append({**row("hg-dagger", "balanced:0.5", 700, 0.97), "round": 1})
+    assert {v["verdict"] for v in verdicts(mean_rows(runs, [0, 1]))} == {"UNDECIDED"}  # 640, 700 within 250-1000
+    added = refine_bc(runs, train)
+    # 12 (miss), 16 (hit), 14 (hit), 13 (hit): BC needs 13 demos, 1,300 labels, line 650
+    assert added == [12, 16, 14, 13] and calls == [(i, n) for n in added for i in (0, 1)]
+    assert all([r["demos"] for r in run if r["method"] == "bc"] == [5, 12, 13, 14, 16, 20] for run in runs)
+    got = {v["sampler"]: v["verdict"] for v in verdicts(mean_rows(runs, [0, 1]))}
+    assert got == {"uniform": "PASS", "balanced:0.5": "FAIL"}
+    # decided verdicts, or BC never reaching the line, leave the grid alone
+    assert refine_bc([[bc(5), bc(20), {**row("hg-dagger", "uniform", 5000, 0.97), "round": 1}]], train) == []
+    never = [[{**bc(5), "success_rate": 0.5}, {**bc(20), "success_rate": 0.6}, {**row("dagger", "uniform", 800, 0.97), "round": 1}]]
+    assert refine_bc(never, train) == []
+
+
 def test_unresolvable_envs_are_skipped():
     assert resolvable("fork") and not resolvable("no-such-env") and not resolvable("CartPole-v1")  # no expert
 
@@ -99,6 +127,27 @@ def test_bench_dagger_quick_rows_have_the_issue_keys(tmp_path):
     assert {(r["method"], r["sampler"]) for r in rows} == {("bc", "uniform"), ("dagger", "uniform"), ("dagger", "balanced:0.5"),
                                                             ("hg-dagger", "uniform"), ("hg-dagger", "balanced:0.5")}
     assert all(r["expert_success_rate"] == 1.0 for r in rows)
+
+
+def test_bench_dagger_refines_bc_on_each_seeds_own_demos(tmp_path, monkeypatch):
+    import ilkit.bench.dagger as bench
+
+    seen = {}
+
+    def refine(runs, train):  # stands in for the bisection: asks for 3 demos once per run
+        seen["rows"] = [train(i, 3) for i in range(len(runs))]
+        return [3]
+
+    monkeypatch.setattr(bench, "refine_bc", refine)
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.repeats = {"horizon": 10}, ("hg-dagger",), 2
+    run_bench(["track"], cfg, tmp_path)
+    for r, s in zip(seen["rows"], (0, REPEAT_STRIDE)):
+        demos = Dataset(tmp_path / "track" / f"seed{s}" / "demos")
+        assert (r["method"], r["demos"], r["expert_labels"]) == ("bc", 3, sum(m.length for m in demos.episodes[:3]))
+        assert r["expert_success_rate"] == 1.0 and 0.0 <= r["success_rate"] <= 1.0
+    monkeypatch.setattr(bench, "refine_bc", lambda runs, train: pytest.fail("refine_bc ran with --no-refine-bc"))
+    run_bench(["track"], replace(cfg, refine_bc=False, repeats=1), tmp_path / "off")
 
 
 def test_bench_dagger_methods_rollout_cap_beta_retrain_and_risk(tmp_path):
@@ -136,6 +185,7 @@ def test_bench_dagger_chunk_and_executor_reach_every_policy(tmp_path):
 def test_bench_dagger_repeats_average_seeds_and_keep_each_seed(tmp_path):
     cfg = BenchConfig.quick()
     cfg.env_kwargs, cfg.methods, cfg.repeats = {"horizon": 10}, ("dagger",), 2
+    cfg.refine_bc = False  # the mean and the single seed could refine BC's grid differently
     rows, verdict, _ = run_bench(["track"], cfg, tmp_path)
     single, _, _ = run_bench(["track"], replace(cfg, repeats=1, seed=REPEAT_STRIDE), tmp_path / "alone")
     assert len(rows) == len(single) and all(len(r["runs"]) == 2 for r in rows)
@@ -154,7 +204,7 @@ def test_bench_dagger_repeats_average_seeds_and_keep_each_seed(tmp_path):
 
 def test_bench_dagger_train_seeds_average_every_point_bc_included(tmp_path):
     cfg = BenchConfig.quick()
-    cfg.env_kwargs, cfg.methods = {"horizon": 10}, ("hg-dagger",)
+    cfg.env_kwargs, cfg.methods, cfg.refine_bc = {"horizon": 10}, ("hg-dagger",), False  # one grid for every run compared
     single, _, _ = run_bench(["track"], cfg, tmp_path / "one")
     rows, _, _ = run_bench(["track"], replace(cfg, train_seeds=2), tmp_path / "two")
     assert [r["expert_labels"] for r in rows] == [r["expert_labels"] for r in single]

@@ -107,6 +107,7 @@ def bench_dagger(
     train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per point from seeds s + 1000 j on the same data; the point is their mean."),
     seed: int = typer.Option(0, "--seed"),
     repeats: int = typer.Option(1, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows and verdicts use their means."),
+    refine_bc: bool = typer.Option(True, "--refine-bc/--no-refine-bc", help="Bisect BC's demo counts while a verdict is UNDECIDED."),
     plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
@@ -119,7 +120,7 @@ def bench_dagger(
         seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
         hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk, gate_window=gate_window, metaworld_obs=metaworld_obs,
         rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain,
-        finetune_steps=finetune_steps, train_seeds=train_seeds, repeats=repeats)
+        finetune_steps=finetune_steps, train_seeds=train_seeds, repeats=repeats, refine_bc=refine_bc)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     save_plot(rows, verdicts, plot)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]

@@ -21,7 +21,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
 from ilkit.algos.dagger import TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_retrain, check_risk, mean_evaluations
@@ -88,6 +88,8 @@ class BenchConfig:
     """Options passed to every env (e.g. a short ``horizon`` for track in tests)."""
     metaworld_obs: str = "full"
     """What Meta-World policies read: ``full`` or ``relative`` (as in ``ilkit bench suite``)."""
+    refine_bc: bool = True
+    """Bisect BC's grid (more demo counts between two of ``bc_demos``) while a verdict is UNDECIDED."""
 
     def __post_init__(self) -> None:
         counts = {"--repeats": self.repeats, "--train-seeds": self.train_seeds, "--init-demos": self.init_demos, "--per-round": self.per_round,
@@ -136,21 +138,8 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     kw = {**cfg.env_kwargs, **view}
     ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
     common = {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
-    rows: list[dict[str, Any]] = []
-    demos = root / "demos"
-    collect(env, demos, max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
-    ds = Dataset(demos)
-    for n in cfg.bc_demos:
-        evs = []
-        for j in range(cfg.train_seeds):
-            tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed + TRAIN_SEED_STRIDE * j, progress=False)
-            pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
-                                      chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)
-            rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
-            evs.append({"success_rate": rep.success_rate, "mean_return": rep.mean_return})
-        ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
-        rows.append({**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
-                     "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev})
+    collect(env, root / "demos", max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
+    rows = [bc_row(env, cfg, root, n, common) for n in cfg.bc_demos]
     init = root / "init"
     collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
     for method in cfg.methods:
@@ -167,14 +156,66 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any]) -> dict[str, Any]:
+    """BC trained on the first ``n`` demos of ``root/demos`` (``cfg.train_seeds`` policies), evaluated."""
+    view, obs_dims = metaworld_view(env, cfg.metaworld_obs)
+    kw = {**cfg.env_kwargs, **view}
+    ds = Dataset(root / "demos")
+    evs = []
+    for j in range(cfg.train_seeds):
+        tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed + TRAIN_SEED_STRIDE * j, progress=False)
+        pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
+                                  chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)
+        rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
+        evs.append({"success_rate": rep.success_rate, "mean_return": rep.mean_return})
+    ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
+    return {**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
+            "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev}
+
+
 def run_repeats(env: str, cfg: BenchConfig, root: Path) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
-    """One env's rows averaged over ``cfg.repeats`` seeds, and each seed's own rows."""
-    if cfg.repeats == 1:
-        rows = run_env(env, cfg, root)
-        return rows, [rows]
+    """One env's rows averaged over ``cfg.repeats`` seeds, and each seed's own rows (BC's grid refined
+    where the verdicts need it, with ``cfg.refine_bc``)."""
     seeds = [cfg.seed + REPEAT_STRIDE * r for r in range(cfg.repeats)]
-    runs = [run_env(env, replace(cfg, seed=s, repeats=1), root / f"seed{s}") for s in seeds]
+    roots = [root] if cfg.repeats == 1 else [root / f"seed{s}" for s in seeds]
+    cfgs = [replace(cfg, seed=s, repeats=1) for s in seeds]
+    runs = [run_env(env, c, r) for c, r in zip(cfgs, roots)]
+    if cfg.refine_bc:
+        commons = [{k: run[0][k] for k in ("env", "expert_success_rate", "expert_mean_return")} for run in runs]
+        refine_bc(runs, lambda i, n: bc_row(env, cfgs[i], roots[i], n, commons[i]))
+    if cfg.repeats == 1:
+        return runs[0], runs
     return mean_rows(runs, seeds), runs
+
+
+def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int, int], dict[str, Any]], max_rounds: int = 10) -> list[int]:
+    """Bisects BC's grid in place while a verdict on the mean curve is UNDECIDED for want of BC points.
+
+    Each step trains BC at the middle demo count of the bracket around the mean curve's first
+    crossing (``train(run_index, demos)`` -> row, once per run) and inserts the rows in demo order, so
+    every run keeps one grid. It stops when every verdict is decided, the bracket's ends are
+    consecutive demo counts, or BC never reaches the line (more demos than the grid's largest would
+    be needed: not bisected). Returns the demo counts added."""
+    added: list[int] = []
+    for _ in range(max_rounds):
+        mean = runs[0] if len(runs) == 1 else mean_rows(runs, list(range(len(runs))))
+        if not any(v["verdict"] == "UNDECIDED" for v in verdicts(mean)):
+            break
+        bc = sorted((r for r in mean if r["method"] == "bc"), key=lambda r: r["expert_labels"])
+        use_success = mean[0]["expert_success_rate"] > 0
+        upper = labels_to_reach(bc, use_success, min(r["mean_return"] for r in mean))
+        if upper is None:
+            break
+        hi = next(r["demos"] for r in bc if r["expert_labels"] == upper)
+        lo = max((r["demos"] for r in bc if r["expert_labels"] < upper), default=0)
+        if hi - lo <= 1:
+            break
+        n = (lo + hi) // 2
+        for i, run in enumerate(runs):
+            at = next(k for k, r in enumerate(run) if r["method"] != "bc" or r["demos"] > n)
+            run.insert(at, train(i, n))
+        added.append(n)
+    return added
 
 
 def mean_rows(runs: list[list[dict[str, Any]]], seeds: list[int]) -> list[dict[str, Any]]:
