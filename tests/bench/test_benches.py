@@ -96,10 +96,8 @@ def test_refine_bc_bisects_the_bracket_until_the_verdict_is_decided():
         calls.append((i, n))
         return bc(n, 0.01 * i)
 
-    runs = [[bc(5, 0.01 * i), bc(20, 0.01 * i), {**row("hg-dagger", s, 640, 0.97), "round": 1}]
-            for i in range(2) for s in ("uniform",)]
-    for run in runs:
-        run.append({**row("hg-dagger", "balanced:0.5", 700, 0.97), "round": 1})
+    runs = [[bc(5, 0.01 * i), bc(20, 0.01 * i), {**row("hg-dagger", "uniform", 640, 0.97), "round": 1},
+             {**row("hg-dagger", "balanced:0.5", 700, 0.97), "round": 1}] for i in range(2)]
     assert {v["verdict"] for v in verdicts(mean_rows(runs, [0, 1]))} == {"UNDECIDED"}  # 640, 700 within 250-1000
     added = refine_bc(runs, train)
     # 12 (miss), 16 (hit), 14 (hit), 13 (hit): BC needs 13 demos, 1,300 labels, line 650
