@@ -201,13 +201,11 @@ def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int, int], dict
         mean = runs[0] if len(runs) == 1 else mean_rows(runs, list(range(len(runs))))
         if not any(v["verdict"] == "UNDECIDED" for v in verdicts(mean)):
             break
-        bc = sorted((r for r in mean if r["method"] == "bc"), key=lambda r: r["expert_labels"])
-        use_success = mean[0]["expert_success_rate"] > 0
-        upper = labels_to_reach(bc, use_success, min(r["mean_return"] for r in mean))
-        if upper is None:
+        hit, miss = bc_crossing([r for r in mean if r["method"] == "bc"], mean[0]["expert_success_rate"] > 0,
+                                min(r["mean_return"] for r in mean))
+        if hit is None:
             break
-        hi = next(r["demos"] for r in bc if r["expert_labels"] == upper)
-        lo = max((r["demos"] for r in bc if r["expert_labels"] < upper), default=0)
+        hi, lo = hit["demos"], miss["demos"] if miss is not None else 0
         if hi - lo <= 1:
             break
         n = (lo + hi) // 2
@@ -249,6 +247,17 @@ def labels_to_reach(rows: list[dict[str, Any]], use_success: bool, lo: float | N
     return min(hits) if hits else None
 
 
+def bc_crossing(bc: list[dict[str, Any]], use_success: bool, lo: float) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
+    """BC's rows either side of its first crossing of the line: (the fewest-label row that reaches it,
+    the largest row below that one, which misses it); None where there is no such row."""
+    upper = labels_to_reach(bc, use_success, lo)
+    if upper is None:
+        return None, None
+    ordered = sorted(bc, key=lambda r: r["expert_labels"])
+    below = [r for r in ordered if r["expert_labels"] < upper]
+    return next(r for r in ordered if r["expert_labels"] == upper), (below[-1] if below else None)
+
+
 def bc_bracket(bc: list[dict[str, Any]], use_success: bool, lo: float) -> tuple[int | None, int, str]:
     """What BC's grid says about the labels BC needs: (upper, lower, words).
 
@@ -257,16 +266,13 @@ def bc_bracket(bc: list[dict[str, Any]], use_success: bool, lo: float) -> tuple[
     point already reaches the line). When the two points are consecutive demo counts, BC's need is
     ``upper`` exactly; when BC never reaches the line, it needs more than its largest budget, ``lower``.
     """
-    upper = labels_to_reach(bc, use_success, lo)
-    ordered = sorted(bc, key=lambda r: r["expert_labels"])
-    if upper is None:
-        top = ordered[-1]
+    hit, miss = bc_crossing(bc, use_success, lo)
+    if hit is None:
+        top = max(bc, key=lambda r: r["expert_labels"])
         return None, top["expert_labels"], f"BC never reached it within {top['expert_labels']} ({top.get('demos', '?')} demos)"
-    hit = next(r for r in ordered if r["expert_labels"] == upper)
-    below = [r for r in ordered if r["expert_labels"] < upper]
-    if not below:
+    upper = hit["expert_labels"]
+    if miss is None:
         return upper, 0, f"BC needs at most {upper} (its smallest budget, {hit.get('demos', '?')} demos, already reaches it)"
-    miss = below[-1]
     if "demos" in hit and "demos" in miss and hit["demos"] - miss["demos"] == 1:
         return upper, upper, f"BC needs {upper} ({hit['demos']} demos; {miss['demos']} miss)"
     return upper, miss["expert_labels"], (f"BC needs {miss['expert_labels'] + 1}-{upper} (between {miss.get('demos', '?')} "
