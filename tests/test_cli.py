@@ -83,6 +83,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "dagger", "--envs", "fork", "--risk", "often"], "--risk 'often': use env or none"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--gate", "auto", "--gate-window", "0"], "--gate-window must be >= 1"),
         (["bench", "dagger", "--envs", "fork", "--gate-window", "0"], "bench dagger: --gate-window 0"),
+        (["bench", "dagger", "--envs", "fork", "--recover-steps", "0"], "bench dagger: --recover-steps 0"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
     ],
 )

@@ -98,6 +98,7 @@ def bench_dagger(
     tau: float = typer.Option(0.3, "--tau", help="HG-DAgger auto gate: take over when |a_learner - a_expert| > tau."),
     risk: str = typer.Option("env", "--risk", help="HG-DAgger auto gate: env (also take over when the env's risk predicate fires) or none."),
     gate_window: int = typer.Option(1, "--gate-window", help="HG-DAgger auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
+    recover_steps: int = typer.Option(5, "--recover-steps", help="HG-DAgger auto gate: safe, agreeing steps before handing back."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each DAgger / HG-DAgger learner rollout after N steps."),
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
@@ -118,7 +119,8 @@ def bench_dagger(
     demos = parse_list(bc_demos, int, "--bc-demos")
     cfg = BenchConfig.quick(seed) if quick else BenchConfig(
         seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
-        hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk, gate_window=gate_window, metaworld_obs=metaworld_obs,
+        hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk, gate_window=gate_window,
+        recover_steps=recover_steps, metaworld_obs=metaworld_obs,
         rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain,
         finetune_steps=finetune_steps, train_seeds=train_seeds, repeats=repeats, refine_bc=refine_bc)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
@@ -142,6 +144,7 @@ def bench_suite(
     depth: int = typer.Option(3, "--depth"),
     lr: float = typer.Option(1e-3, "--lr"),
     obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on normalized observations in training."),
+    recover_steps: int = typer.Option(5, "--recover-steps", help="HG-DAgger auto gate: safe, agreeing steps before handing back."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full (the 39 numbers) or relative (offsets only; see the Meta-World adapter)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
     episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),

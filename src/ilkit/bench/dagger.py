@@ -67,6 +67,8 @@ class BenchConfig:
     """HG-DAgger's auto gate: ``env`` also takes over on the env's risk predicate, ``none`` on action deviation only."""
     gate_window: int = 1
     """HG-DAgger's auto gate: steps its deviation is averaged over before the comparison with ``tau``."""
+    recover_steps: int = 5
+    """HG-DAgger's auto gate: safe, agreeing expert steps before it hands back (``ilkit dagger --recover-steps``)."""
     rollout_steps: int | None = None
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
@@ -98,6 +100,7 @@ class BenchConfig:
         bad += [f"--bc-demos {n}" for n in self.bc_demos if n < 1] + ([f"--rounds {self.rounds}"] if self.rounds < 0 else [])
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
         bad += [f"--gate-window {self.gate_window}"] if self.gate_window < 1 else []
+        bad += [f"--recover-steps {self.recover_steps}"] if self.recover_steps < 1 else []
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
         check_retrain(self.retrain, self.finetune_steps)
@@ -148,7 +151,8 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, risk=cfg.risk, rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk,
+                                rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
