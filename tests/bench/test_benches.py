@@ -50,6 +50,9 @@ def test_verdicts_compare_labels_to_reach_95_percent():
     assert got == {("dagger", "uniform"): "PASS", ("dagger", "balanced:0.5"): "FAIL",
                    ("hg-dagger", "uniform"): "FAIL", ("hg-dagger", "balanced:0.5"): "FAIL"}
     assert all(v["pass"] == (v["verdict"] == "PASS") for v in verdicts(rows))
+    lines = {(v["method"], v["sampler"]): v["line"] for v in verdicts(rows)}
+    assert "reaches 95% of expert success with 200 labels; BC needs 400" in lines[("dagger", "uniform")]
+    assert "never reaches 95% of expert success within 150 labels" in lines[("hg-dagger", "uniform")]
     # Without a success signal, every curve is measured on one scale: from the env's worst return to the expert's.
     ret = [{**r, "expert_success_rate": 0.0, "mean_return": r["success_rate"]} for r in rows]
     ret += [{**row("dagger", "uniform", 50, 0.0), "round": 1, "expert_success_rate": 0.0, "mean_return": -9.0}]

@@ -315,9 +315,16 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                         "smaller demo counts" if bc_need is not None else "larger demo counts") + " to --bc-demos)"
                 out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need,
                             "bc_labels_lower": bc_lower, "verdict": verdict, "pass": verdict == "PASS",
-                            "line": f"{env} {method} {sampler}: reaches {FRACTION:.0%} of expert {'success' if use_success else 'return'} "
-                                    f"with {need if need is not None else 'never'} labels; {bc_txt}: {verdict}{hint}"})
+                            "line": f"{env} {method} {sampler}: {reach_words(curve, need, use_success)}; {bc_txt}: {verdict}{hint}"})
     return out
+
+
+def reach_words(curve: list[dict], need: int | None, use_success: bool) -> str:
+    """"reaches 95% of expert success with N labels", or "never reaches ... within M labels" for a verdict line."""
+    what = f"{FRACTION:.0%} of expert {'success' if use_success else 'return'}"
+    if need is not None:
+        return f"reaches {what} with {need} labels"
+    return f"never reaches {what} within {max((r['expert_labels'] for r in curve), default=0)} labels"
 
 
 def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None) -> tuple[list[dict], list[dict], list[str]]:
