@@ -144,7 +144,6 @@ def bench_suite(
     depth: int = typer.Option(3, "--depth"),
     lr: float = typer.Option(1e-3, "--lr"),
     obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on normalized observations in training."),
-    recover_steps: int = typer.Option(5, "--recover-steps", help="HG-DAgger auto gate: safe, agreeing steps before handing back."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full (the 39 numbers) or relative (offsets only; see the Meta-World adapter)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Executor for evaluation (default open-loop)."),
     episodes: int = typer.Option(50, "--episodes", help="Evaluation episodes per task (policy and expert, same seeds)."),
