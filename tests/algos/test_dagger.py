@@ -273,3 +273,7 @@ def test_gate_window_reaches_the_rollout_gates_and_is_saved(tmp_path):
     assert rows[10_000][-1]["correction_labels"] == 0 and rows[10_000][-1]["interventions"] == 0
     with pytest.raises(IlkitError, match="--gate-window must be >= 1"):
         DaggerConfig(env="track", gate="auto", gate_window=0)
+    # the run builds its gate up front, so a bad hand-back fails before any demo is collected
+    with pytest.raises(IlkitError, match="recover_steps must be >= 1"):
+        DaggerRun(DaggerConfig(env="track", gate="auto", recover_steps=0, demos=1, rounds=1, **TINY), tmp_path / "bad")
+    assert not (tmp_path / "bad" / "demos").exists()

@@ -34,7 +34,7 @@ import torch
 
 from ilkit.algos.bc import TrainConfig, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
-from ilkit.collect.gates import action_deviations, make_gate
+from ilkit.collect.gates import AutoGate, action_deviations, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.schema import DatasetInfo
@@ -178,10 +178,10 @@ class DaggerRun:
         self.risk = spec.risk if config.risk == "env" else None
         probe = make_env(config.env, **config.env_kwargs)
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
-        make_expert(config.env, probe, config.expert)  # fail early: unknown expert
-        self.interface = getattr(make_expert(config.env, probe, config.expert), "interface", "scripted")
-        if config.gate != "none":  # a human gate fails here, before any work, with its one-line message
-            make_gate(config.gate, tau=config.tau, risk=self.risk)
+        expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
+        self.interface = getattr(expert, "interface", "scripted")
+        if config.gate != "none":  # a human gate or a bad gate setting fails here, before any work, in one line
+            self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
         probe.close()
 
@@ -291,6 +291,12 @@ class DaggerRun:
             save_policy(policy, self.root, extra=extra)
         return policy
 
+    def new_gate(self) -> AutoGate:
+        """A fresh gate of this run's settings (one per rollout env)."""
+        cfg = self.cfg
+        return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
+                         window=cfg.gate_window)
+
     def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
         cfg = self.cfg
 
@@ -298,9 +304,7 @@ class DaggerRun:
             learner = PolicyAgent(policy, len(envs), execute=cfg.execute, seed=cfg.seed)
             expert = ExpertAgent([make_expert(cfg.env, e, cfg.expert) for e in envs], envs[0].action_space)
             if beta is None:
-                return GatedAgent(learner, expert, lambda: make_gate(cfg.gate, tau=cfg.tau, risk=self.risk,
-                                                                     recover_steps=cfg.recover_steps, discrete=self.discrete,
-                                                                     window=cfg.gate_window))
+                return GatedAgent(learner, expert, self.new_gate)
             return MixtureAgent(learner, expert, beta)
         return make_agent
 
