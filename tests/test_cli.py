@@ -56,20 +56,20 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
     "args, message",
     [
         (["info", "/nonexistent/x"], "no such directory"),
-        (["collect", "nope", "--out", "/tmp/x", "--episodes", "1"], "unknown env 'nope'"),
-        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r"], "no such directory"),
-        (["train", "/nonexistent/x", "--policy", "wat", "--out", "/tmp/r"], "unknown policy 'wat'"),
-        (["eval", "/nonexistent/run", "--episodes", "1"], "missing config.json"),
+        (["collect", "nope", "--out", "/nonexistent/x", "--episodes", "1"], "unknown env 'nope'"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r"], "no such directory"),
+        (["train", "/nonexistent/x", "--policy", "wat", "--out", "/nonexistent/r"], "unknown policy 'wat'"),
+        (["eval", "/nonexistent/run", "--episodes", "1"], "run /nonexistent/run: no such directory"),
         (["eval", "--expert", "scripted", "--episodes", "1"], "--expert needs --env"),
         (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--execute", "bogus"], "--execute applies to policies"),
-        (["collect", "fork", "--out", "/tmp/x", "--episodes", "1", "--action-noise", "-1"], "--action-noise must be in [0, 10]"),
-        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-noise", "-1"], "obs_noise must be >= 0"),
+        (["collect", "fork", "--out", "/nonexistent/x", "--episodes", "1", "--action-noise", "-1"], "--action-noise must be in [0, 10]"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--obs-noise", "-1"], "obs_noise must be >= 0"),
         (["bench", "compounding", "--noise", "-0.5"], "--noise must be >= 0"),
-        (["train", "/nonexistent/x", "--policy", "ar", "--out", "/tmp/r", "--head-kwargs", "bins"], "--head-kwargs 'bins': expected key=value"),
+        (["train", "/nonexistent/x", "--policy", "ar", "--out", "/nonexistent/r", "--head-kwargs", "bins"], "--head-kwargs 'bins': expected key=value"),
         (["bench", "multimodal", "--heads", "ar", "--head-kwargs", "ar:bins"], "expected HEAD:key=value"),
         (["bench", "dagger", "--envs", "fork", "--per-round", "0"], "bench dagger: --per-round 0"),
-        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "0"], "--ensemble must be >= 1"),
-        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--ensemble", "0"], "--ensemble must be >= 1"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
         (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
         (["bench", "suite", "--tasks", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
         (["bench", "dagger", "--envs", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
@@ -84,7 +84,29 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["dagger", "fork", "--out", "/tmp/never-made", "--gate", "auto", "--gate-window", "0"], "--gate-window must be >= 1"),
         (["bench", "dagger", "--envs", "fork", "--gate-window", "0"], "bench dagger: --gate-window 0"),
         (["bench", "dagger", "--envs", "fork", "--recover-steps", "0"], "bench dagger: --recover-steps 0"),
-        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/tmp/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
+        (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
+        (["train", "/nonexistent/x", "--out", "/nonexistent/r", "--lr", "nan"], "lr must be > 0, got nan"),
+        (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--plot", "/nonexistent/p.txt"], "use a file ending in .png"),
+        (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--video", "/nonexistent/v.gif", "--video-episodes", "-1"],
+         "--video-episodes must be >= 1"),
+        (["collect", "fork", "--out", "/nonexistent/x", "--episodes", "1", "--env-kwargs", "perturb=2"], "bad --env-kwargs {'perturb': 2}"),
+        (["demo", "--out", "/nonexistent/d", "--demos", "0"], "ilkit demo: --demos 0"),
+        (["demo", "--out", "/nonexistent/d", "--episodes", "0"], "ilkit demo: --episodes 0"),
+        (["bench", "compounding", "--horizons", "0,10"], "need at least two different horizons >= 1"),
+        (["bench", "compounding", "--plot", "/nonexistent/c.txt"], "use a file ending in .png"),
+        (["bench", "chunking", "--perturb", ""], "--perturb '': expected at least one value"),
+        (["bench", "dagger", "--quick", "--envs", "fork", "--policy", "bogus"], "unknown policy 'bogus'"),
+        (["bench", "dagger", "--quick", "--envs", "fork", "--chunk", "0"], "--chunk 0"),
+        (["bench", "multimodal", "--out", "/nonexistent/m", "--chunk", "0"], "bench multimodal: chunk must be >= 1"),
+        (["bench", "multimodal", "--out", "/nonexistent/m", "--head-kwargs", "mdn:components=0"], "components=0 is invalid"),
+        (["bench", "chunking", "--out", "/nonexistent/c", "--hidden", "0"], "hidden must be >= 1"),
+        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "lunarlander", "--discrete-policy", "mse"], "needs continuous actions"),
+        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "pusht"], "task 'pusht' has no scripted expert"),
+        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "fork", "--execute", "bogus"], "bench suite: unknown executor"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "nope"], "unknown policy 'nope'"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "categorical"], "needs discrete actions"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--execute", "bogus"], "unknown executor 'bogus'"),
+        (["dagger", "fork", "--out", "/tmp/never-made", "--data", "/nonexistent/d"], "dataset /nonexistent/d: no such directory"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(args, message):
@@ -93,6 +115,35 @@ def test_bad_input_is_one_line_exit_2(args, message):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ilkit: error:") and message in lines[0]
     assert "Traceback" not in proc.stderr
+
+
+def test_an_unforeseen_error_is_one_line_exit_1_and_ilkit_traceback_shows_it(monkeypatch, capsys):
+    from ilkit import cli
+
+    def boom():
+        raise ValueError("boom\nsecond line")
+
+    monkeypatch.setattr(cli, "app", boom)
+    monkeypatch.delenv("ILKIT_TRACEBACK", raising=False)
+    with pytest.raises(SystemExit) as e:
+        cli.main()
+    assert e.value.code == 1
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "ilkit: internal error: ValueError: boom (rerun with ILKIT_TRACEBACK=1 for the traceback)"]
+    monkeypatch.setenv("ILKIT_TRACEBACK", "1")
+    with pytest.raises(ValueError, match="boom"):
+        cli.main()
+
+
+def test_train_refuses_an_out_that_holds_files(tmp_path):
+    data = tmp_path / "d"
+    ilkit("collect", "fork", "--episodes", "1", "--out", str(data))
+    ilkit("train", str(data), "--out", str(tmp_path / "run"), "--steps", "2", "--hidden", "8", "--depth", "1")
+    for out in (tmp_path / "run", data):  # a second run over the first, or a checkpoint inside the dataset
+        proc = ilkit("train", str(data), "--out", str(out), "--steps", "2", ok=False)
+        assert proc.returncode == 2 and "already exists and is not empty" in proc.stderr
+    (tmp_path / "empty").mkdir()
+    ilkit("train", str(data), "--out", str(tmp_path / "empty"), "--steps", "2", "--hidden", "8", "--depth", "1")
 
 
 def test_corrupt_dataset_is_one_line(tmp_path):
@@ -119,6 +170,8 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
                           "--json", *common))
     assert [r["round"] for r in out["rounds"]] == [0, 1] and out["rounds"][1]["beta"] == 0.5
     assert out["rounds"][1]["rollout_steps"] == 20  # 2 rollouts cut at 10 of the horizon's 15
+    other = ilkit("dagger", "--resume", str(run), "--rounds", "2", "--policy", "mdn", "--steps", "5", ok=False)
+    assert other.returncode == 2 and "drop --policy, --steps (only --rounds may change)" in other.stderr
     more = last_json(ilkit("dagger", "--resume", str(run), "--rounds", "2", "--json"))
     assert [r["round"] for r in more["rounds"]] == [0, 1, 2]
     again = ilkit("dagger", "track", "--rounds", "1", "--out", str(run), ok=False)

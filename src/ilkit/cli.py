@@ -1,12 +1,14 @@
 """The ``ilkit`` command line: collect, info, train, eval, dagger, demo; ``ilkit bench ...`` lives in ``ilkit.bench.cli``.
 
-Every command turns bad input into one line on stderr and exit code 2; with ``--json`` the last line
+Every command turns bad input into one line on stderr and exit code 2 (anything unforeseen into one
+line and exit code 1; ``ILKIT_TRACEBACK=1`` shows its traceback); with ``--json`` the last line
 printed is one JSON object.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -14,7 +16,7 @@ from typing import Optional
 import typer
 
 from ilkit.bench.cli import bench_app
-from ilkit.cli_common import EnvKwargs
+from ilkit.cli_common import EnvKwargs, check_plot_path, typed
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
 
@@ -101,6 +103,8 @@ def train(
         raise IlkitError(f"--ensemble must be >= 1, got {ensemble}")
     if ensemble_combine is not None and (ensemble == 1 or ensemble_combine not in COMBINES):
         raise IlkitError(f"--ensemble-combine {ensemble_combine!r}: use {' or '.join(COMBINES)}, with --ensemble N > 1")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):  # never mix a new run with old files
+        raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: choose another --out or remove it")
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
     shape = dict(chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, execute=execute, head_kwargs=options,
                  obs_dims=parse_obs_dims(obs_dims))
@@ -137,6 +141,9 @@ def eval_cmd(
     from ilkit.eval.report import table
 
     kwargs = parse_env_kwargs(env_kwargs)
+    check_plot_path(plot)
+    if video_episodes < 1:
+        raise IlkitError(f"--video-episodes must be >= 1, got {video_episodes}")
     render = video_episodes if video else 0
     if episodes < 1:
         raise IlkitError(f"--episodes must be >= 1, got {episodes}")
@@ -190,6 +197,7 @@ def eval_cmd(
 
 @app.command()
 def dagger(
+    ctx: typer.Context,
     env: Optional[str] = typer.Argument(None, help="ENV name (omit with --resume: the run's own env)."),
     expert: str = typer.Option("scripted", "--expert", help="Who labels: scripted."),
     policy: str = typer.Option("mse", "--policy", help="Head name (see README)."),
@@ -231,6 +239,10 @@ def dagger(
     from ilkit.policies.config import parse_obs_dims
 
     if resume is not None:
+        given = [f"--{name.replace('_', '-')}" for name in ctx.params if name not in ("env", "resume", "rounds", "json_out") and typed(ctx, name)]
+        if given:
+            raise IlkitError(f"--resume {resume} continues with the run's saved settings (RUNDIR/dagger.json); "
+                             f"drop {', '.join(given)} (only --rounds may change)")
         run = DaggerRun.resume(resume, rounds=rounds)
         if env is not None and env != run.cfg.env:
             raise IlkitError(f"--resume {resume}: the run is on env {run.cfg.env!r}, not {env!r}")
@@ -277,12 +289,18 @@ def main() -> None:
     except IlkitError as e:
         typer.echo(f"ilkit: error: {e}", err=True)
         sys.exit(2)
-    except (FileNotFoundError, NotADirectoryError, PermissionError) as e:
+    except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError, PermissionError) as e:
         typer.echo(f"ilkit: error: {e.filename or ''}: {e.strerror}", err=True)
         sys.exit(2)
     except KeyboardInterrupt:
         typer.echo("ilkit: interrupted", err=True)
         sys.exit(130)
+    except Exception as e:  # noqa: BLE001 - anything else is a bug or an unforeseen input: still one line
+        if os.environ.get("ILKIT_TRACEBACK"):
+            raise
+        first = (str(e).splitlines() or [""])[0][:300]
+        typer.echo(f"ilkit: internal error: {type(e).__name__}: {first} (rerun with ILKIT_TRACEBACK=1 for the traceback)", err=True)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ import torch
 
 from ilkit.algos import TrainConfig, train_on_dataset
 from ilkit.bench.multimodal import dataset, decision_point
+from ilkit.errors import IlkitError
 from ilkit.eval import evaluate_expert, evaluate_policy
 from ilkit.eval.plots import save_action_histograms, save_fork_rollouts
 from ilkit.eval.report import table
@@ -27,6 +28,9 @@ COLUMNS = ["agent", "success_rate", "collision_rate", "left_fraction", "right_fr
 def run_demo(out: str | Path, *, demos: int = 100, steps: int = 3000, episodes: int = 100, seed: int = 0,
              policies: tuple[str, ...] = DEMO_POLICIES, chunk: int = DEMO_CHUNK) -> tuple[list[dict[str, Any]], str]:
     """Runs the demo; returns the table rows and the text to print."""
+    bad = [f"--{k} {v}" for k, v in (("demos", demos), ("steps", steps), ("episodes", episodes)) if v < 1]
+    if bad:
+        raise IlkitError(f"ilkit demo: {', '.join(bad)}: counts must be >= 1")
     out = Path(out)
     ds = dataset(out, "fork", demos)
     fork_state, demo_actions = decision_point(ds)

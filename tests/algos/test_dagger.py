@@ -238,6 +238,38 @@ def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
         DaggerRun.resume(tmp_path)
 
 
+@pytest.mark.parametrize("bad, message", [
+    (dict(policy="nope"), "unknown policy 'nope'"), (dict(policy="categorical"), "needs discrete actions"),
+    (dict(execute="bogus"), "unknown executor"), (dict(chunk=0), "chunk must be >= 1"), (dict(steps=0), "steps and batch_size"),
+    (dict(obs_dims=[9]), "obs_dims"), (dict(tau=-1.0), "--tau must be >= 0"), (dict(data="/nonexistent/d"), "no such directory"),
+    (dict(init_run="/nonexistent/r"), "run /nonexistent/r: no such directory"),
+])
+def test_bad_settings_fail_before_the_run_directory_is_written(tmp_path, bad, message):
+    with pytest.raises(IlkitError, match=message):
+        DaggerRun(DaggerConfig(env="track", **{**TINY, **bad}), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_data_of_another_env_is_refused(tmp_path):
+    from ilkit.collect import collect
+
+    collect("fork", tmp_path / "fork", 1, seed=0)
+    with pytest.raises(IlkitError, match="a dataset of env 'fork'.*not of 'track'"):
+        DaggerRun(DaggerConfig(env="track", data=str(tmp_path / "fork"), **TINY), tmp_path / "run")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("{", "not valid JSON"), ("[]", "must hold a JSON object"), ('{"env": "track", "zzz": 1}', "unknown fields zzz"),
+    ('{"env": "track", "rounds": "2"}', "field rounds = '2' is not of type int"),
+    ('{"env": "track", "env_kwargs": []}', "field env_kwargs = \\[\\] is not of type dict"),
+    ('{"env": "track", "obs_dims": [true]}', "field obs_dims"),
+])
+def test_a_damaged_dagger_json_is_one_line_on_resume(tmp_path, text, message):
+    (tmp_path / "dagger.json").write_text(text)
+    with pytest.raises(IlkitError, match=message):
+        DaggerRun.resume(tmp_path)
+
+
 def test_an_ensemble_init_run_is_a_one_line_error(tmp_path):
     from ilkit.algos import TrainConfig, train_ensemble
     from ilkit.collect import collect

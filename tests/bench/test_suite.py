@@ -44,8 +44,10 @@ def test_cli_suite_runs_small_and_prints_json_last(tmp_path):
 
 
 def test_suite_needs_a_registered_head_for_the_action_type(tmp_path):
-    with pytest.raises(IlkitError, match="discrete actions and needs head 'nope'"):
-        run_task("lunarlander", SuiteConfig(tasks=["lunarlander"], discrete_policy="nope", out=str(tmp_path)))
+    with pytest.raises(IlkitError, match="bench suite: unknown policy 'nope'"):  # the config refuses it, before any task runs
+        SuiteConfig(tasks=["lunarlander"], discrete_policy="nope", out=str(tmp_path))
+    with pytest.raises(IlkitError, match="policy 'categorical' needs discrete actions, not continuous ones"):
+        SuiteConfig(tasks=["lunarlander"], policy="categorical", out=str(tmp_path))
     assert not (tmp_path / "lunarlander").exists(), "nothing is collected before the check"
 
 

@@ -1,7 +1,9 @@
 """Collection on a real adapter: successful episodes kept by default, failures kept and marked with --keep all."""
 
 import json
+from dataclasses import replace
 
+import pytest
 from typer.testing import CliRunner
 
 from ilkit.cli import app
@@ -78,3 +80,16 @@ def test_dart_noise_on_discrete_actions_replaces_some_of_them(tmp_path):
     collect("fork-discrete", tmp_path / "c", 3, seed=0, keep="all", num_envs=1)
     d, c = (list(Dataset(tmp_path / n).iter_episodes()) for n in ("d", "c"))
     assert any(not np.array_equal(x.obs[:20], y.obs[:20]) for x, y in zip(d, c))
+
+
+def test_appending_needs_the_same_env_and_env_options(tmp_path):
+    from ilkit.errors import IlkitError
+
+    collect("track", tmp_path / "d", 1, seed=0, env_kwargs={"horizon": 20})
+    with pytest.raises(IlkitError, match="collected with env options {'horizon': 20}, not {'horizon': 30}"):
+        collect("track", tmp_path / "d", 1, seed=5, env_kwargs={"horizon": 30})
+    info = Dataset(tmp_path / "d").info
+    with pytest.raises(IlkitError, match="holds env 'track', not 'other'"):  # same features, another env
+        Dataset.create(tmp_path / "d", replace(info, env_id="other"), exist_ok=True)
+    collect("track", tmp_path / "d", 1, seed=5, env_kwargs={"horizon": 20})  # the same options append
+    assert len(Dataset(tmp_path / "d")) == 2

@@ -142,6 +142,63 @@ def test_corrupt_middle_line_is_an_error(tmp_path):
         Dataset(tmp_path / "d")
 
 
+@pytest.mark.parametrize("line, message", [
+    ('{"index":2,"length":4,"source":"teleop","interface":"scripted"}', "source 'teleop'"),
+    ('{"index":2}', "line 3 is corrupt"),
+    ('{"index":"2","length":4}', "index = '2' is not an integer"),
+    ('{"index":2,"length":"4"}', "length = '4' is not an integer"),
+    ('{"index":2,"length":4,"success":"no"}', "success = 'no'"),
+])
+def test_a_complete_last_line_that_breaks_the_schema_is_an_error_not_a_torn_write(tmp_path, line, message):
+    # a torn write leaves bytes that are not JSON; a whole, parsable line is data, and must never be
+    # dropped (the next append would overwrite its episode file)
+    ds = Dataset.create(tmp_path / "d", make_info())
+    for i in range(3):
+        ds.add_episode(*episode(4, seed=i))
+    path = tmp_path / "d" / "meta" / "episodes.jsonl"
+    lines = path.read_text().splitlines(keepends=True)
+    lines[2] = line + "\n"
+    path.write_text("".join(lines))
+    with pytest.raises(IlkitError, match=message):
+        Dataset(tmp_path / "d")
+
+
+def test_stored_dtype_must_match_the_declared_one(tmp_path):
+    ds = Dataset.create(tmp_path / "d", make_info())
+    ds.add_episode(*episode(4))
+    info = tmp_path / "d" / "meta" / "info.json"
+    raw = json.loads(info.read_text())
+    raw["features"][OBS]["dtype"] = "int64"  # the parquet holds floats: reading must not truncate them
+    info.write_text(json.dumps(raw))
+    with pytest.raises(IlkitError, match="observation.state has dtype float32 but the dataset declares int64"):
+        Dataset(tmp_path / "d").load_episode(0)
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda d: d.update(features=[]), "'features' must be a JSON object"),
+    (lambda d: d.update(extra="x"), "'extra' must be a JSON object"),
+    (lambda d: d["features"].update(reward={"dtype": "float32", "shape": [1]}), "'reward' are columns every episode has"),
+    (lambda d: d["features"][OBS].update(shape=[6.7]), r"shape \[6.7\] is not a list of integers"),
+])
+def test_malformed_info_json_fields(tmp_path, mutate, message):
+    Dataset.create(tmp_path / "d", make_info())
+    info = tmp_path / "d" / "meta" / "info.json"
+    raw = json.loads(info.read_text())
+    mutate(raw)
+    info.write_text(json.dumps(raw))
+    with pytest.raises(IlkitError, match=message):
+        Dataset(tmp_path / "d")
+
+
+def test_create_refuses_a_directory_that_holds_other_files(tmp_path):
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "todo.txt").write_text("x")
+    with pytest.raises(IlkitError, match="holds files but no dataset"):
+        Dataset.create(tmp_path / "notes", make_info())
+    (tmp_path / "empty").mkdir()
+    assert len(Dataset.create(tmp_path / "empty", make_info())) == 0
+
+
 def test_missing_directory_and_info(tmp_path):
     with pytest.raises(IlkitError, match="no such directory"):
         Dataset(tmp_path / "nope")

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from ilkit.envs.registry import make_env, make_expert
+from ilkit.errors import IlkitError
 
 
 def rollout(env, policy, seed=0):
@@ -56,5 +57,5 @@ def test_noise_without_feedback_is_a_random_walk():
 
 
 def test_negative_noise_is_refused():
-    with pytest.raises(ValueError, match="noise must be >= 0"):
+    with pytest.raises(IlkitError, match="env 'track': bad --env-kwargs {'noise': -1} \\(noise must be >= 0"):
         make_env("track", noise=-1)

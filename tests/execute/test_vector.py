@@ -50,6 +50,23 @@ def test_policy_vector_equals_in_process_and_serial():
         assert x.length == y.length and x.success == y.success
 
 
+def test_sampling_policy_vector_equals_in_process_at_the_same_width():
+    # the README's claim: a head that samples shares one seeded generator across the batch, so the
+    # parallel runner reproduces the in-process one at the same width (and only there)
+    torch = pytest.importorskip("torch")
+    torch.manual_seed(0)
+    cfg = PolicyConfig(head="mdn", obs_shape=(6,), action_dim=1, hidden=16, depth=1, chunk=2)
+    norm = Normalizer.fit({"observation.state": np.random.default_rng(0).normal(size=(50, 6)),
+                           "action": np.random.default_rng(1).uniform(-1, 1, size=(50, 1))},
+                          {"observation.state": "mean_std", "action": "min_max"})
+    policy = build_policy(cfg, norm)
+    _, lockstep = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3)
+    _, vector = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3, parallel=True)
+    assert_same(lockstep, vector)
+    _, again = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3)
+    assert_same(lockstep, again)  # seeded: the draws repeat
+
+
 def test_parallel_frames_max_steps_and_idle_slots():
     make = lambda: make_env("fork", render_mode="rgb_array")  # noqa: E731
 

@@ -44,3 +44,72 @@ def test_a_policy_reads_only_its_obs_dims(name, tmp_path):
     again = load_policy(tmp_path / "run")
     assert again.config.obs_dims == [4, 1]
     assert torch.equal(again.predict_action_chunk(obs, generator=gen()), a)
+
+
+def _saved_policy(tmp_path):
+    cfg = PolicyConfig(head="mse", obs_shape=(3,), action_dim=1, hidden=8, depth=1)
+    norm = Normalizer.fit({OBS: np.random.default_rng(0).normal(size=(20, 3)), ACTION: np.random.default_rng(1).uniform(-1, 1, (20, 1))},
+                          {OBS: "mean_std", ACTION: "min_max"})
+    save_policy(build_policy(cfg, norm), tmp_path / "run")
+    return tmp_path / "run"
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda w: w.write_bytes(w.read_bytes()[:100]), "is not a readable safetensors file"),
+    (lambda w: w.write_text("garbage"), "is not a readable safetensors file"),
+])
+def test_a_damaged_weights_file_is_one_line(tmp_path, damage, message):
+    run = _saved_policy(tmp_path)
+    damage(run / "model.safetensors")
+    with pytest.raises(IlkitError, match=message):
+        load_policy(run)
+
+
+def test_weights_of_another_shape_name_the_mismatch(tmp_path):
+    import json
+
+    run = _saved_policy(tmp_path)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["policy"]["hidden"] = 4
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(IlkitError, match="does not match config.json \\(size mismatch for backbone"):
+        load_policy(run)
+
+
+@pytest.mark.parametrize("members", [["."], [".."], ["/tmp"]])
+def test_ensemble_members_must_be_subdirectories_of_the_run(tmp_path, members):
+    import json
+
+    run = _saved_policy(tmp_path)
+    cfg = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**cfg, "ensemble": {"members": members}}))
+    with pytest.raises(IlkitError, match="must name subdirectories of the run"):
+        load_policy(run)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda c: c["normalizer"][OBS].update(shift=[0.0, 0.0]), "shift and scale need one shape"),
+    (lambda c: c["normalizer"][OBS].update(scale=[1.0, -1.0, 1.0]), "scale >= 0"),
+    (lambda c: c["normalizer"][OBS].update(shift=[0.0, "x", 0.0]), "normalizer in config.json is malformed"),
+    (lambda c: c["normalizer"][OBS].update(shift=[0.0, 0.0], scale=[1.0, 1.0]), "normalizer 'observation.state' has shape \\(2,\\)"),
+])
+def test_a_damaged_normalizer_is_one_line(tmp_path, change, message):
+    import json
+
+    run = _saved_policy(tmp_path)
+    cfg = json.loads((run / "config.json").read_text())
+    change(cfg)
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(IlkitError, match=message):
+        load_policy(run)
+
+
+def test_nan_weights_are_refused(tmp_path):
+    from safetensors.torch import load_file, save_file
+
+    run = _saved_policy(tmp_path)
+    state = load_file(str(run / "model.safetensors"))
+    next(v for v in state.values() if v.is_floating_point())[0] = float("nan")
+    save_file(state, str(run / "model.safetensors"))
+    with pytest.raises(IlkitError, match="NaN or inf weights"):
+        load_policy(run)

@@ -61,7 +61,7 @@ class TrainConfig:
             raise IlkitError(f"steps and batch_size must be >= 1, got steps={self.steps}, batch_size={self.batch_size}")
         if not 0.0 <= self.ema < 1.0:
             raise IlkitError(f"ema must be in [0, 1), got {self.ema}")
-        if self.lr <= 0:
+        if not self.lr > 0:  # also rejects nan
             raise IlkitError(f"lr must be > 0, got {self.lr}")
         if not self.obs_noise >= 0:
             raise IlkitError(f"obs_noise must be >= 0, got {self.obs_noise}")
@@ -91,6 +91,26 @@ def policy_config_for(dataset: Dataset, head: str, **overrides: Any) -> PolicyCo
         action_choices=act.choices,
         **overrides,
     )
+
+
+def check_settings(head: str, *, discrete: bool | None = None, execute: str | None = None, **shape: Any) -> None:
+    """One-line errors for a head and its settings before any data or training: the name (and, with
+    ``discrete``, that it fits the action kind), the shape options of ``PolicyConfig`` (chunk, n_obs,
+    hidden, depth, head_kwargs) and the executor."""
+    from ilkit.execute.executors import make_executor
+    from ilkit.policies.registry import HEADS
+
+    if head not in HEADS:
+        raise IlkitError(f"unknown policy {head!r}: use one of {', '.join(HEADS)}")
+    kind = HEADS[head].discrete
+    if discrete is not None and kind != discrete:
+        raise IlkitError(f"policy {head!r} needs {'discrete' if kind else 'continuous'} actions, not {'discrete' if discrete else 'continuous'} ones")
+    cfg = PolicyConfig(head=head, obs_shape=(3,), action_dim=1, action_choices=3 if kind else None, **shape)
+    try:
+        HEADS[head](cfg.hidden, cfg.action_dim, cfg.chunk, cfg.action_choices, **cfg.head_kwargs)
+    except TypeError as e:
+        raise IlkitError(f"policy {head!r}: bad head option ({e})") from None
+    make_executor(execute or cfg.execute, cfg.chunk, kind)
 
 
 def lr_factor(step: int, warmup: int, total: int) -> float:

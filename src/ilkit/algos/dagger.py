@@ -24,7 +24,7 @@ from __future__ import annotations
 import csv
 import json
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable
 
@@ -32,12 +32,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ilkit.algos.bc import TrainConfig, fit_normalizer, policy_config_for, train
+from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
 from ilkit.collect.gates import AutoGate, action_deviations, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
-from ilkit.data.schema import DatasetInfo
+from ilkit.data.schema import ACTION, OBS, DatasetInfo
 from ilkit.data.samplers import make_sampler
 from ilkit.data.windows import Windows
 from ilkit.envs.registry import env_spec, make_env, make_expert
@@ -184,6 +184,30 @@ class DaggerRun:
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
         probe.close()
+        self._check_inputs()
+
+    def _check_inputs(self) -> None:
+        """One-line errors, before anything is written, for settings that would otherwise fail mid-run."""
+        cfg = self.cfg
+        check_settings(cfg.policy, discrete=self.discrete, execute=cfg.execute, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
+                       depth=cfg.depth)
+        policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, obs_dims=cfg.obs_dims)  # obs_dims vs the env
+        TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr)
+        if cfg.finetune_steps is not None:
+            TrainConfig(steps=cfg.finetune_steps, batch_size=cfg.batch_size, lr=cfg.lr)
+        if not cfg.tau >= 0 or cfg.pre_steps < 0:
+            raise IlkitError(f"--tau must be >= 0 and --pre-steps >= 0, got {cfg.tau} and {cfg.pre_steps}")
+        if cfg.data is not None:  # the demos must be of this env, with its observations and actions
+            ds = Dataset(cfg.data)
+            if ds.info.env_id != cfg.env or ds.info.features[OBS] != self.info.obs or ds.info.features[ACTION] != self.info.action:
+                raise IlkitError(f"--data {cfg.data}: a dataset of env {ds.info.env_id!r} (observation {ds.info.obs.shape}, action "
+                                 f"{ds.info.action.to_json()}), not of {cfg.env!r} (observation {self.info.obs.shape}, action "
+                                 f"{self.info.action.to_json()})")
+        if cfg.init_run is not None:
+            from ilkit.policies.checkpoint import read_config
+
+            if "ensemble" in read_config(cfg.init_run):
+                raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
 
     @classmethod
     def resume(cls, root: str | Path, rounds: int | None = None, **kw: Any) -> "DaggerRun":
@@ -191,7 +215,22 @@ class DaggerRun:
         path = Path(root) / "dagger.json"
         if not path.is_file():
             raise IlkitError(f"--resume {root}: no dagger.json there (not a DAgger run directory)")
-        cfg = DaggerConfig(**json.loads(path.read_text()))
+        try:
+            saved = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise IlkitError(f"--resume {root}: dagger.json is not valid JSON ({e})") from None
+        if not isinstance(saved, dict):
+            raise IlkitError(f"--resume {root}: dagger.json must hold a JSON object, got {type(saved).__name__}")
+        unknown = sorted(set(saved) - {f.name for f in fields(DaggerConfig)})
+        if unknown:
+            raise IlkitError(f"--resume {root}: dagger.json has unknown fields {', '.join(unknown)}")
+        for f in fields(DaggerConfig):
+            if f.name in saved and not _json_fits(saved[f.name], str(f.type)):
+                raise IlkitError(f"--resume {root}: dagger.json field {f.name} = {saved[f.name]!r} is not of type {f.type}")
+        try:
+            cfg = DaggerConfig(**saved)
+        except (TypeError, ValueError) as e:
+            raise IlkitError(f"--resume {root}: dagger.json is malformed ({e})") from None
         if rounds is not None:
             cfg.rounds = rounds
         return cls(cfg, root, **kw)
@@ -344,7 +383,7 @@ class DaggerRun:
             if r == 0 and cfg.init_run is not None:
                 policy = load_policy(cfg.init_run)
                 if not isinstance(policy, Policy):
-                    raise IlkitError(f"--init-run {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
+                    raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
                 save_policy(policy, self.root / "round_000")
             elif r == 0:
                 data = self.training_steps(demos, corr, roll, 0)
@@ -384,6 +423,21 @@ class DaggerRun:
             if progress is not None:
                 progress(row)
         return rows
+
+
+_JSON_TYPES: dict[str, tuple[type, ...]] = {"int": (int,), "float": (int, float), "str": (str,), "bool": (bool,),
+                                           "dict[str, Any]": (dict,), "list[int]": (list,)}
+
+
+def _json_fits(value: Any, annotation: str) -> bool:
+    """Whether a dagger.json value fits a DaggerConfig field's annotation (``int``, ``str | None``, ...)."""
+    base, _, rest = annotation.partition(" | ")
+    if rest == "None" and value is None:
+        return True
+    kinds = _JSON_TYPES.get(base, (object,))
+    if bool not in kinds and isinstance(value, bool):
+        return False
+    return isinstance(value, kinds) and (base != "list[int]" or all(isinstance(v, int) and not isinstance(v, bool) for v in value))
 
 
 def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:

@@ -75,6 +75,10 @@ class ChunkingConfig:
         for spec in self.executors:
             for k in self.chunks:
                 make_executor(spec, k)  # validate every (spec, k) before spending minutes training
+        from ilkit.algos.bc import check_settings
+
+        for k in self.chunks:
+            check_settings(self.policy, chunk=k, hidden=self.hidden, depth=self.depth)
 
 
 def default_envs() -> tuple[str, ...]:

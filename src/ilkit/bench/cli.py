@@ -5,13 +5,14 @@ Imports of the benchmarks themselves happen inside each command, so ``--help`` n
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
 import typer
 
 from ilkit.cli_common import out as _out
-from ilkit.cli_common import parse_list
+from ilkit.cli_common import check_plot_path, parse_list, typed
 from ilkit.errors import IlkitError
 
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: each prints a table, --json prints one JSON object last.")
@@ -67,9 +68,13 @@ def bench_compounding(
     from ilkit.bench.compounding import CompoundingConfig, run_compounding, save_plot
     from ilkit.eval.report import table
 
-    if noise < 0 or seeds < 1:
-        raise IlkitError(f"bench compounding: --noise must be >= 0 and --seeds >= 1, got {noise}, {seeds}")
-    res = run_compounding(CompoundingConfig(horizons=parse_list(horizons, int, "--horizons"), steps=steps, noise=noise, seeds=seeds, seed=seed))
+    if not noise >= 0 or seeds < 1 or steps < 1:
+        raise IlkitError(f"bench compounding: --noise must be >= 0, --seeds and --steps >= 1, got {noise}, {seeds}, {steps}")
+    hs = parse_list(horizons, int, "--horizons")
+    if min(hs) < 1 or len(set(hs)) < 2:
+        raise IlkitError(f"bench compounding: --horizons {horizons}: need at least two different horizons >= 1 (the fit is log-log)")
+    check_plot_path(plot)
+    res = run_compounding(CompoundingConfig(horizons=hs, steps=steps, noise=noise, seeds=seeds, seed=seed))
     save_plot(res, plot)
     e, p, ps = res["exponents"], res["pass"], res["exponents_per_seed"]
     text = table(res["rows"], ["method", "horizon", "cost", "expert_labels"]) + (
@@ -82,6 +87,7 @@ def bench_compounding(
 
 @bench_app.command("dagger")
 def bench_dagger(
+    ctx: typer.Context,
     envs: str = typer.Option("fork,lunarlander,metaworld/reach-v3", "--envs", help="Comma-separated ENV names (names that do not resolve are skipped)."),
     quick: bool = typer.Option(False, "--quick", help="Tiny sizes (a smoke run, not a measurement)."),
     policy: str = typer.Option("mse", "--policy", help="Head name for every method."),
@@ -116,13 +122,17 @@ def bench_dagger(
     from ilkit.bench.dagger import BenchConfig, run_bench, save_plot
     from ilkit.eval.report import table
 
-    demos = parse_list(bc_demos, int, "--bc-demos")
-    cfg = BenchConfig.quick(seed) if quick else BenchConfig(
-        seed=seed, policy=policy, bc_demos=demos, init_demos=init_demos, rounds=rounds, per_round=per_round, steps=steps,
-        hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk, gate_window=gate_window,
-        recover_steps=recover_steps, metaworld_obs=metaworld_obs,
-        rollout_steps=rollout_steps, methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain,
-        finetune_steps=finetune_steps, train_seeds=train_seeds, repeats=repeats, refine_bc=refine_bc)
+    check_plot_path(plot)
+    settings = dict(
+        seed=seed, policy=policy, bc_demos=parse_list(bc_demos, int, "--bc-demos"), init_demos=init_demos, rounds=rounds, per_round=per_round,
+        steps=steps, hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk,
+        gate_window=gate_window, recover_steps=recover_steps, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
+        methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
+        repeats=repeats, refine_bc=refine_bc)
+    if quick:  # the smoke sizes, with every option given on the command line on top
+        cfg = replace(BenchConfig.quick(seed), **{k: v for k, v in settings.items() if typed(ctx, k)})
+    else:
+        cfg = BenchConfig(**settings)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg)
     save_plot(rows, verdicts, plot)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from ilkit.algos.bc import TrainConfig, train_on_dataset
+from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_retrain, check_risk, mean_evaluations
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
@@ -112,6 +112,11 @@ class BenchConfig:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
         check_metaworld_obs(self.metaworld_obs)
+        if self.chunk >= 1:
+            try:
+                check_settings(self.policy, chunk=self.chunk, hidden=self.hidden, depth=self.depth)
+            except IlkitError as e:
+                raise IlkitError(f"bench dagger: {e}") from None
         if self.chunk < 1:
             raise IlkitError(f"bench dagger: --chunk {self.chunk}: use a chunk length >= 1")
         try:

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from ilkit.algos import TrainConfig, train_on_dataset
+from ilkit.algos.bc import check_settings
 from ilkit.collect import collect
 from ilkit.data import Dataset
 from ilkit.envs.experts import ForkExpert
@@ -74,6 +75,13 @@ class MultimodalConfig:
             raise IlkitError(f"bench multimodal: --head-kwargs for unknown head(s) {', '.join(stray)}: use {', '.join(HEADS)}")
         if self.episodes < 1 or self.demos < 1:
             raise IlkitError(f"bench multimodal: --episodes and --demos must be >= 1, got {self.episodes}, {self.demos}")
+        TrainConfig(steps=self.steps, batch_size=self.batch_size)
+        for h in self.heads:  # every head's options, before the first demo is collected
+            try:
+                check_settings(h, execute=self.execute, chunk=self.chunk, hidden=self.hidden, depth=self.depth,
+                               head_kwargs=self.head_kwargs.get(h, {}))
+            except IlkitError as e:
+                raise IlkitError(f"bench multimodal: {e}") from None
 
 
 def dataset(out: Path, env: str, demos: int) -> Dataset:

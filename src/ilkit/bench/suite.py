@@ -18,6 +18,7 @@ from typing import Any
 import gymnasium as gym
 
 from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
+from ilkit.algos.bc import check_settings
 from ilkit.collect import collect
 from ilkit.data import Dataset
 from ilkit.envs.registry import env_spec, make_env
@@ -83,6 +84,14 @@ class SuiteConfig:
         if self.demos < 1 or self.episodes < 1 or self.steps < 1 or self.num_envs < 1 or self.ensemble < 1:
             raise IlkitError("--demos, --episodes, --steps, --num-envs and --ensemble must be >= 1")
         check_metaworld_obs(self.metaworld_obs)
+        shape = dict(chunk=self.chunk, n_obs=self.n_obs, hidden=self.hidden, depth=self.depth)
+        try:
+            check_settings(self.policy, discrete=False, execute=self.execute, **shape)
+            check_settings(self.discrete_policy, discrete=True, execute=self.execute, **shape)
+            TrainConfig(steps=self.steps, batch_size=self.batch_size, lr=self.lr, obs_noise=self.obs_noise)
+        except IlkitError as e:
+            raise IlkitError(f"bench suite: {e} (--policy is for continuous-action tasks, --discrete-policy for discrete ones)"
+                             if "actions, not" in str(e) else f"bench suite: {e}") from None
 
 
 def _slug(env: str) -> str:
@@ -117,17 +126,11 @@ def _demos(env: str, n: int, root: Path, seed: int, env_kwargs: dict[str, Any]) 
 
 
 def _head_for(env: str, cfg: SuiteConfig) -> str:
-    from ilkit.policies import HEADS
-
+    """The head for ``env``'s action kind (both were checked against their kinds by SuiteConfig)."""
     probe = make_env(env)
     discrete = isinstance(probe.action_space, gym.spaces.Discrete)
     probe.close()
-    head = cfg.discrete_policy if discrete else cfg.policy
-    if head not in HEADS:
-        kind = "discrete" if discrete else "continuous"
-        raise IlkitError(f"task {env!r} has {kind} actions and needs head {head!r}, which is not registered "
-                         f"(heads: {', '.join(HEADS)}); pass --{'discrete-' if discrete else ''}policy NAME")
-    return head
+    return cfg.discrete_policy if discrete else cfg.policy
 
 
 def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
@@ -195,8 +198,9 @@ def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def run_suite(cfg: SuiteConfig, log: Any = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]], str]:
     """Runs every task; returns rows, target verdicts and the text to print."""
-    for env in cfg.tasks:
-        env_spec(env)  # unknown names fail before any work
+    for env in cfg.tasks:  # unknown names, and tasks no scripted expert can demonstrate, fail before any work
+        if env_spec(env).expert is None:
+            raise IlkitError(f"bench suite: task {env!r} has no scripted expert to collect demos from")
     rows = []
     for env in cfg.tasks:
         rows.append(run_task(env, cfg))

@@ -120,7 +120,7 @@ def _to_column(arr: np.ndarray, feat: Feature) -> pa.Array:
 def _from_column(col: pa.ChunkedArray, feat: Feature) -> np.ndarray:
     col = col.combine_chunks()
     values = col.flatten().to_numpy(zero_copy_only=False)
-    return values.reshape(len(col), *feat.shape).astype(feat.dtype, copy=False)
+    return values.reshape(len(col), *feat.shape)  # stored dtype kept: _check_array compares it with the declared one
 
 
 class Dataset:
@@ -130,13 +130,15 @@ class Dataset:
         self.root = Path(root)
         info_path = self.root / "meta" / "info.json"
         if not self.root.is_dir():
-            raise IlkitError(f"dataset {self.root}: no such directory")
+            raise IlkitError(f"dataset {self.root}: {'a file, not a dataset directory' if self.root.exists() else 'no such directory'}")
         if not info_path.is_file():
             raise IlkitError(f"dataset {self.root}: missing meta/info.json (not an ilkit dataset?)")
         try:
             raw = json.loads(info_path.read_text())
         except json.JSONDecodeError as e:
             raise IlkitError(f"dataset {self.root}: meta/info.json is not valid JSON ({e.msg} at line {e.lineno})") from None
+        except UnicodeDecodeError:
+            raise IlkitError(f"dataset {self.root}: meta/info.json is not UTF-8 text") from None
         self.info = DatasetInfo.from_json(raw, where=f"dataset {self.root}: meta/info.json")
         self.problems: list[str] = []
         self.episodes: list[EpisodeMeta] = []
@@ -155,7 +157,14 @@ class Dataset:
             ds = cls(root)
             if ds.info.features != info.features:
                 raise IlkitError(f"dataset {root} exists with a different feature schema; use a new --out")
+            if ds.info.env_id != info.env_id:
+                raise IlkitError(f"dataset {root} holds env {ds.info.env_id!r}, not {info.env_id!r}; use a new --out")
+            had, want = ds.info.extra.get("env_kwargs", {}), info.extra.get("env_kwargs", {})
+            if had != want:  # one dataset, one set of env options: eval replays the recorded ones
+                raise IlkitError(f"dataset {root} was collected with env options {had}, not {want}; use a new --out")
             return ds
+        if root.is_dir() and {e.name for e in root.iterdir()} - {"meta", "data"}:  # (an interrupted create leaves only these)
+            raise IlkitError(f"{root} holds files but no dataset (no meta/info.json); choose another --out or an empty directory")
         (root / "meta").mkdir(parents=True, exist_ok=True)
         (root / "data").mkdir(exist_ok=True)
         tmp = info_path.with_suffix(".json.tmp")
@@ -177,11 +186,15 @@ class Dataset:
                 good += len(line) + 1
                 continue
             try:
-                meta = EpisodeMeta.from_json(json.loads(line))
-            except (json.JSONDecodeError, TypeError, IlkitError) as e:
+                obj = json.loads(line)
+            except (json.JSONDecodeError, UnicodeDecodeError) as e:
                 if n == len(lines) and not tail:
                     tail = line  # a complete-looking but unparsable last line: also an interrupted write
                     break
+                raise IlkitError(f"dataset {self.root}: meta/episodes.jsonl line {n} is corrupt (not valid JSON: {e})") from None
+            try:  # valid JSON that breaks the schema is never a torn write: an error, even on the last line
+                meta = EpisodeMeta.from_json(obj)
+            except (TypeError, ValueError, KeyError, IlkitError) as e:
                 raise IlkitError(f"dataset {self.root}: meta/episodes.jsonl line {n} is corrupt ({e})") from None
             if meta.index != len(self.episodes):
                 raise IlkitError(

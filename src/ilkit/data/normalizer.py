@@ -31,6 +31,10 @@ class Normalizer:
             if mode not in MODES:
                 raise IlkitError(f"normalizer key {key!r}: mode {mode!r} is not one of {', '.join(MODES)}")
         self.stats = {k: (m, np.asarray(s, np.float32), np.asarray(c, np.float32)) for k, (m, s, c) in stats.items()}
+        for key, (_, shift, scale) in self.stats.items():
+            if shift.shape != scale.shape or not (np.all(np.isfinite(shift)) and np.all(np.isfinite(scale)) and np.all(scale >= 0)):
+                raise IlkitError(f"normalizer key {key!r}: shift and scale need one shape and finite values, scale >= 0 "
+                                 f"(got shapes {shift.shape} and {scale.shape})")
         self._torch: dict[tuple[str, torch.device], tuple[torch.Tensor, ...]] = {}
 
     @classmethod
@@ -78,5 +82,7 @@ class Normalizer:
     def from_json(cls, d: dict[str, Any]) -> "Normalizer":
         try:
             return cls({k: (v["mode"], np.array(v["shift"], np.float32), np.array(v["scale"], np.float32)) for k, v in d.items()})
-        except (KeyError, TypeError) as e:
+        except (KeyError, TypeError, AttributeError) as e:
             raise IlkitError(f"normalizer in config.json is malformed (missing {e})") from None
+        except ValueError as e:
+            raise IlkitError(f"normalizer in config.json is malformed ({e})") from None

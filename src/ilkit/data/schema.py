@@ -30,6 +30,8 @@ TERMINATED = "terminated"
 TRUNCATED = "truncated"
 TIMESTAMP = "timestamp"
 FRAME_INDEX = "frame_index"
+RESERVED_COLUMNS = (REWARD, TERMINATED, TRUNCATED, TIMESTAMP, FRAME_INDEX, "episode_index")
+"""Columns every episode file has besides its features (never declared in meta/info.json)."""
 
 SOURCES = ("expert", "human", "policy", "intervention", "logged")
 INTERFACES = ("scripted", "keyboard", "mouse", "gamepad", "kinesthetic", "puppet", "logged")
@@ -68,7 +70,12 @@ class Feature:
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "Feature":
-        return cls(dtype=d["dtype"], shape=tuple(d["shape"]), choices=d.get("choices"))
+        shape, choices = d["shape"], d.get("choices")
+        if not isinstance(shape, list) or not all(_is_int(n) and n >= 1 for n in shape):
+            raise IlkitError(f"feature shape {shape!r} is not a list of integers >= 1")
+        if choices is not None and not _is_int(choices):
+            raise IlkitError(f"feature choices {choices!r} is not an integer")
+        return cls(dtype=d["dtype"], shape=tuple(shape), choices=choices)
 
 
 @dataclass
@@ -102,6 +109,14 @@ class DatasetInfo:
 
     @classmethod
     def from_json(cls, d: dict[str, Any], where: str = "meta/info.json") -> "DatasetInfo":
+        if not isinstance(d, dict):
+            raise IlkitError(f"{where}: expected a JSON object, got {type(d).__name__}")
+        for key, kind in (("features", dict), ("extra", dict), ("env_id", str)):
+            if key in d and not isinstance(d[key], kind):
+                raise IlkitError(f"{where}: field {key!r} must be a JSON {'object' if kind is dict else 'string'}, got {d[key]!r}")
+        reserved = sorted(set(d.get("features", {})) & set(RESERVED_COLUMNS))
+        if reserved:
+            raise IlkitError(f"{where}: features {', '.join(map(repr, reserved))} are columns every episode has; do not declare them")
         try:
             info = cls(
                 env_id=d["env_id"],
@@ -134,6 +149,13 @@ class EpisodeMeta:
     tags: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for name, value, ok in (("index", self.index, _is_int(self.index) and self.index >= 0),
+                                ("length", self.length, _is_int(self.length) and self.length >= 1),
+                                ("success", self.success, self.success is None or isinstance(self.success, bool)),
+                                ("seed", self.seed, self.seed is None or _is_int(self.seed)),
+                                ("tags", self.tags, isinstance(self.tags, dict))):
+            if not ok:
+                raise IlkitError(f"episode field {name} = {value!r} is not {_EXPECTED[name]}")
         if self.source not in SOURCES:
             raise IlkitError(f"episode source {self.source!r} is not one of {', '.join(SOURCES)}")
         if self.interface not in INTERFACES:
@@ -146,6 +168,14 @@ class EpisodeMeta:
     def from_json(cls, d: dict[str, Any]) -> "EpisodeMeta":
         known = {k: d[k] for k in ("index", "length", "source", "interface", "success", "seed", "tags") if k in d}
         return cls(**known)
+
+
+_EXPECTED = {"index": "an integer >= 0", "length": "an integer >= 1", "success": "true, false or null",
+             "seed": "an integer or null", "tags": "an object"}
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
 def _json_default(o: Any) -> Any:

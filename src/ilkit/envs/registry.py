@@ -94,8 +94,10 @@ def make_env(name: str, *, render_mode: str | None = None, **kwargs: Any) -> gym
     spec = env_spec(name)
     try:
         return spec.make(render_mode=render_mode, **{**spec.kwargs, **kwargs})
-    except TypeError as e:
-        raise IlkitError(f"env {name!r}: bad --env-kwargs ({e})") from None
+    except (TypeError, ValueError) as e:
+        if not kwargs:
+            raise
+        raise IlkitError(f"env {name!r}: bad --env-kwargs {kwargs} ({e})") from None
 
 
 def make_expert(name: str, env: gym.Env, kind: str = "scripted") -> Any:

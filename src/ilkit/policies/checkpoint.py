@@ -13,10 +13,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch
 from safetensors.torch import load_file, save_file
 
 import ilkit
 from ilkit.data.normalizer import Normalizer
+from ilkit.data.schema import ACTION, OBS
 from ilkit.errors import IlkitError
 from ilkit.policies.config import PolicyConfig
 from ilkit.policies.ensemble import Ensemble
@@ -46,12 +48,19 @@ def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | Non
 
 def read_config(run_dir: str | Path) -> dict[str, Any]:
     path = Path(run_dir) / CONFIG
+    if not Path(run_dir).is_dir():
+        raise IlkitError(f"run {run_dir}: {'a file, not a run directory' if Path(run_dir).exists() else 'no such directory'}")
     if not path.is_file():
         raise IlkitError(f"run {run_dir}: missing {CONFIG} (not an ilkit checkpoint?)")
     try:
-        return json.loads(path.read_text())
+        config = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise IlkitError(f"run {run_dir}: {CONFIG} is not valid JSON ({e.msg} at line {e.lineno})") from None
+    except UnicodeDecodeError:
+        raise IlkitError(f"run {run_dir}: {CONFIG} is not UTF-8 text") from None
+    if not isinstance(config, dict):
+        raise IlkitError(f"run {run_dir}: {CONFIG} must hold a JSON object, got {type(config).__name__}")
+    return config
 
 
 def save_ensemble(ensemble: Ensemble, run_dir: str | Path, member_dirs: list[str], extra: dict[str, Any] | None = None) -> Path:
@@ -73,8 +82,11 @@ def load_policy(run_dir: str | Path) -> Policy | Ensemble:
     if "ensemble" in cfg:
         spec = cfg["ensemble"]
         members = spec.get("members") if isinstance(spec, dict) else None
-        if not isinstance(members, list) or not members or not all(isinstance(m, str) for m in members):
+        if not isinstance(members, list) or not members or not all(isinstance(m, str) and m for m in members):
             raise IlkitError(f"run {run_dir}: {CONFIG} 'ensemble.members' must be a non-empty list of member directories")
+        inside = [(run_dir / m).resolve() for m in members]
+        if any(d == run_dir.resolve() or run_dir.resolve() not in d.parents for d in inside):
+            raise IlkitError(f"run {run_dir}: {CONFIG} 'ensemble.members' {members} must name subdirectories of the run")
         return Ensemble([load_policy(run_dir / m) for m in members], spec.get("combine"))
     for key in ("policy", "normalizer"):
         if key not in cfg:
@@ -84,9 +96,22 @@ def load_policy(run_dir: str | Path) -> Policy | Ensemble:
         raise IlkitError(f"run {run_dir}: missing {WEIGHTS}")
     try:
         state = load_file(str(run_dir / WEIGHTS))
+    except Exception as e:  # noqa: BLE001 - safetensors raises its own SafetensorError for a damaged file
+        raise IlkitError(f"run {run_dir}: {WEIGHTS} is not a readable safetensors file ({str(e).splitlines()[0]})") from None
+    try:
         policy.load_state_dict(state)
-    except (RuntimeError, OSError) as e:
-        raise IlkitError(f"run {run_dir}: {WEIGHTS} does not match config.json ({str(e).splitlines()[0]})") from None
+    except RuntimeError as e:
+        detail = " ".join(line.strip() for line in str(e).splitlines()[1:3]) or str(e)
+        raise IlkitError(f"run {run_dir}: {WEIGHTS} does not match config.json ({detail[:300]})") from None
+    if not all(bool(torch.isfinite(t).all()) for t in policy.state_dict().values() if t.is_floating_point()):
+        raise IlkitError(f"run {run_dir}: {WEIGHTS} holds NaN or inf weights (a diverged training run?)")
+    pc = policy.config
+    want = {OBS: tuple(pc.obs_shape), ACTION: (pc.action_dim,)}
+    for key, shape in want.items():
+        have = policy.normalizer.stats.get(key)
+        if have is None or have[1].shape != shape:
+            raise IlkitError(f"run {run_dir}: {CONFIG} normalizer {key!r} has shape {None if have is None else have[1].shape}, "
+                             f"the policy needs {shape}")
     policy.eval()
     return policy
 
