@@ -60,6 +60,20 @@ def test_verdicts_compare_labels_to_reach_95_percent():
     assert got[("dagger", "uniform")] == ("FAIL", 100) and got[("hg-dagger", "uniform")] == ("FAIL", 150)  # BC needs <= 100 here
 
 
+def test_verdicts_say_whether_the_curve_stays_at_the_line_after_its_first_crossing():
+    rows = [row("bc", "uniform", n, s, d) for n, s, d in ((100, 0.5, 1), (1000, 0.96, 10))]
+    rows += [row("hg-dagger", "uniform", n, s) for n, s in ((200, 0.6), (300, 0.97), (400, 0.8), (500, 0.96))]  # crosses, falls, returns
+    rows += [row("hg-dagger", "balanced:0.5", n, s) for n, s in ((200, 0.99),)]  # crosses at its last point
+    rows += [row("dagger", s, 150, 0.5) for s in ("uniform", "balanced:0.5")]  # never
+    got = {(v["method"], v["sampler"]): v for v in verdicts(rows)}
+    u = got[("hg-dagger", "uniform")]
+    assert (u["labels"], u["later_points"], u["later_points_at_line"]) == (300, 2, 1)
+    assert "with 300 labels (and at 1 of 2 later points); BC" in u["line"]
+    b = got[("hg-dagger", "balanced:0.5")]
+    assert (b["later_points"], b["later_points_at_line"]) == (0, 0) and "later points" not in b["line"]
+    assert got[("dagger", "uniform")]["later_points"] == 0
+
+
 def test_verdicts_read_bcs_grid_as_a_bracket():
     method = [row("dagger", "uniform", 150, 0.97), row("dagger", "balanced:0.5", 90, 0.97),
               row("hg-dagger", "uniform", 250, 0.97), row("hg-dagger", "balanced:0.5", 140, 0.5)]

@@ -245,15 +245,24 @@ def labels_to_reach(rows: list[dict[str, Any]], use_success: bool, lo: float | N
     curve's worst return) to the expert's return."""
     if lo is None and rows:
         lo = min(x["mean_return"] for x in rows)
-    hits = []
-    for r in rows:  # TOLERANCE: a mean of rates such as (0.9 + 1.0 + 0.95) / 3 is 0.95 to within rounding, not below it
-        if use_success:
-            ok = r["success_rate"] >= FRACTION * r["expert_success_rate"] - TOLERANCE
-        else:
-            ok = r["mean_return"] - lo >= FRACTION * (r["expert_mean_return"] - lo) - TOLERANCE
-        if ok:
-            hits.append(r["expert_labels"])
+    hits = [r["expert_labels"] for r in rows if at_line(r, use_success, lo)]
     return min(hits) if hits else None
+
+
+def at_line(row: dict[str, Any], use_success: bool, lo: float) -> bool:
+    """Whether one point reaches FRACTION of the expert (``labels_to_reach``'s test)."""
+    # TOLERANCE: a mean of rates such as (0.9 + 1.0 + 0.95) / 3 is 0.95 to within rounding, not below it
+    if use_success:
+        return row["success_rate"] >= FRACTION * row["expert_success_rate"] - TOLERANCE
+    return row["mean_return"] - lo >= FRACTION * (row["expert_mean_return"] - lo) - TOLERANCE
+
+
+def held(curve: list[dict[str, Any]], need: int | None, use_success: bool, lo: float) -> tuple[int, int]:
+    """(k, m): of the m points with more labels than the first crossing ``need``, k are at the line too.
+
+    The verdict judges the first crossing only; this says whether the curve stays there."""
+    later = [r for r in curve if need is not None and r["expert_labels"] > need]
+    return sum(at_line(r, use_success, lo) for r in later), len(later)
 
 
 def bc_crossing(bc: list[dict[str, Any]], use_success: bool, lo: float) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
@@ -318,9 +327,12 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     hint = " (BC's grid is too coarse here: add " + (
                         "demo counts between the two above" if bc_need is not None and bc_lower > 0 else
                         "smaller demo counts" if bc_need is not None else "larger demo counts") + " to --bc-demos)"
+                k, m = held(curve, need, use_success, lo)
+                stays = f" (and at {k} of {m} later points)" if m else ""
                 out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need,
                             "bc_labels_lower": bc_lower, "verdict": verdict, "pass": verdict == "PASS",
-                            "line": f"{env} {method} {sampler}: {reach_words(curve, need, use_success)}; {bc_txt}: {verdict}{hint}"})
+                            "later_points": m, "later_points_at_line": k,
+                            "line": f"{env} {method} {sampler}: {reach_words(curve, need, use_success)}{stays}; {bc_txt}: {verdict}{hint}"})
     return out
 
 
