@@ -208,6 +208,7 @@ def dagger(
     init: Optional[Path] = typer.Option(None, "--init", help="Start from this trained run as the round-0 policy."),
     episodes_per_round: int = typer.Option(10, "--episodes-per-round"),
     beta: str = typer.Option("constant:0", "--beta", help="constant:B, linear:R0 or exponential:p (expert share per step)."),
+    query: str = typer.Option("all", "--query", help="DAgger: all (label every visited state) or ensemble:Q (only where the last round's --train-seeds policies disagree by > Q)."),
     retrain: str = typer.Option("scratch", "--retrain", help="scratch or finetune."),
     finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: training steps of each round after round 0 (default: --steps)."),
     sampler: str = typer.Option("uniform", "--sampler", help="uniform, balanced:P, iwr, weights:SOURCE=W,..."),
@@ -253,7 +254,7 @@ def dagger(
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
         cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
                            data=str(data) if data else None, init_run=str(init) if init else None,
-                           episodes_per_round=episodes_per_round, beta=beta, retrain=retrain, finetune_steps=finetune_steps,
+                           episodes_per_round=episodes_per_round, beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps,
                            sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, gate_window=gate_window, risk=risk, pre_steps=pre_steps,
                            rollout_steps=rollout_steps, steps=steps, train_seeds=train_seeds, batch_size=batch_size, hidden=hidden, depth=depth,
                            chunk=chunk, obs_dims=parse_obs_dims(obs_dims),

@@ -98,6 +98,47 @@ def test_record_rollout_writes_only_expert_segments_with_exact_tags(tmp_path):
     np.testing.assert_array_equal(rec.extra["expert_acted"][:, 0], acted)
 
 
+def test_record_rollout_with_a_query_mask_writes_only_the_queried_steps(tmp_path):
+    run = DaggerRun(DaggerConfig(env="track", **TINY), tmp_path / "run")
+    corr, roll = buffers(tmp_path / "run", run.info)
+    T = 9
+    mask = np.array([1, 1, 0, 0, 1, 0, 0, 1, 1], bool)
+    obs = np.arange(T * 2, dtype=np.float32).reshape(T, 2)
+    ea, la = np.full((T, 1), 0.5, np.float32), np.full((T, 1), -0.5, np.float32)
+    res = EpisodeResult(index=0, seed=7, obs=obs, actions=la, rewards=np.zeros(T, np.float32), terminated=np.zeros(T, bool),
+                        truncated=np.eye(1, T, T - 1, dtype=bool)[0], info={},
+                        extras={"expert_action": ea, "learner_action": la, "expert_acted": np.zeros(T, bool)})
+    st = record_rollout(res, corr, roll, round_index=1, gated=False, pre_steps=2, interface="scripted", tau=0.3, discrete=False,
+                        label_mask=mask)
+    assert st["labels"] == 5 and st["query_segments"] == [[0, 2], [4, 5], [7, 9]] and st["steps"] == T
+    assert [(m.source, m.length) for m in corr.episodes] == [("policy", 2), ("policy", 1), ("policy", 2)]
+    np.testing.assert_array_equal(np.concatenate([e.obs for e in corr.iter_episodes()]), obs[mask])
+    assert roll.episodes[0].tags["corrections"] == [0, 1, 2] and len(roll.load_episode(0)) == T
+
+
+def test_ensemble_queries_label_only_where_the_last_rounds_policies_disagree(tmp_path):
+    with pytest.raises(IlkitError, match="needs --train-seeds >= 2"):
+        DaggerConfig(env="track", query="ensemble:0.1")
+    with pytest.raises(IlkitError, match="--query 'ensemble:-1'"):
+        DaggerConfig(env="track", query="ensemble:-1", train_seeds=2)
+    with pytest.raises(IlkitError, match="--gate none"):
+        DaggerConfig(env="track", query="ensemble:0.1", train_seeds=2, gate="auto")
+    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=3, train_seeds=2, query="ensemble:0.035", **TINY)
+    run = DaggerRun(cfg, tmp_path / "run")
+    rows = run.run()
+    roll = Dataset(tmp_path / "run" / "rollouts")
+    ens = run.query_ensemble(0)
+    expected = [run.queried(ens, roll.load_episode(i).obs) for i in range(len(roll))]
+    assert 0 < sum(m.sum() for m in expected) < rows[1]["rollout_steps"], "some states, not all, are queried"
+    assert rows[1]["correction_labels"] == sum(int(m.sum()) for m in expected)
+    corr = Dataset(tmp_path / "run" / "corrections")
+    queried_obs = np.concatenate([roll.load_episode(i).obs[m] for i, m in enumerate(expected)])
+    np.testing.assert_array_equal(np.concatenate([e.obs for e in corr.iter_episodes()]), queried_obs)
+    expert = TrackExpert()
+    for ep in corr.iter_episodes():
+        np.testing.assert_allclose(ep.action, np.stack([expert.act(o) for o in ep.obs]), atol=1e-6)
+
+
 def test_dagger_round_labels_are_the_experts_at_visited_states(tmp_path):
     rows = DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=3, **TINY), tmp_path / "run").run()
     assert [r["round"] for r in rows] == [0, 1] and rows[1]["expert_labels"] == rows[0]["expert_labels"] + 45

@@ -49,11 +49,17 @@ def pre_intervention_flags(segments: list[tuple[int, int]], length: int, pre_ste
 
 
 def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_index: int, gated: bool,
-                   pre_steps: int, interface: str, tau: float, discrete: bool) -> dict[str, Any]:
-    """Writes one rollout's corrections, then its rollouts line (the commit point); returns its stats."""
+                   pre_steps: int, interface: str, tau: float, discrete: bool, label_mask: np.ndarray | None = None) -> dict[str, Any]:
+    """Writes one rollout's corrections, then its rollouts line (the commit point); returns its stats.
+
+    Gated: the expert-driven segments. Otherwise every step, or with ``label_mask`` (T,) only the
+    queried steps, as runs of consecutive steps (their [start, end) pairs in the tags: ``query_segments``)."""
     ea, la, acted = res.extras["expert_action"], res.extras["learner_action"], res.extras["expert_acted"].astype(bool)
     T = res.length
-    segments = intervention_segments(acted) if gated else [(0, T)]
+    if gated:
+        segments = intervention_segments(acted)
+    else:
+        segments = [(0, T)] if label_mask is None else intervention_segments(np.asarray(label_mask, dtype=bool).reshape(T))
     base = {"round": round_index, "rollout_seed": res.seed}
     indices = []
     for k, (s, e) in enumerate(segments):
@@ -68,6 +74,8 @@ def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_in
              "intervention_segments": [[s, e] for s, e in segments] if gated else [],
              "pre_intervention_steps": np.flatnonzero(pre).tolist(), "disagree_steps": int((dev > tau).sum()),
              "steps": T, "expert_steps": int(acted.sum()), "return": res.total_return}
+    if label_mask is not None and not gated:
+        stats["query_segments"] = [[s, e] for s, e in segments]
     roll.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="policy", interface="scripted",
                      success=res.success, seed=res.seed, tags=stats,
                      extra={"action.expert": ea, "action.learner": la, "expert_acted": acted, "pre_intervention": pre})

@@ -14,7 +14,8 @@ A run directory holds everything a round needs, written crash-safely::
     RUNDIR/success_vs_labels.png
 
 Round 0 trains on the demonstrations. Round i >= 1 rolls out the previous round's policy mixed with
-the expert (beta_i) or gated by a supervisor, adds the labels, retrains and evaluates. A kill loses at
+the expert (beta_i) or gated by a supervisor, adds the labels (DAgger: at every visited state, or with
+``query`` only where the previous round's policies disagree), retrains and evaluates. A kill loses at
 most the rollout being written: on resume, committed rollouts of the unfinished round are kept and
 skipped, and corrections that no committed rollout lists are ignored, so no episode counts twice.
 """
@@ -45,11 +46,13 @@ from ilkit.errors import IlkitError
 from ilkit.execute.mixture import GatedAgent, MixtureAgent
 from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
 from ilkit.policies.checkpoint import load_policy, save_policy
+from ilkit.policies.ensemble import Ensemble
 from ilkit.policies.policy import Policy, build_policy
 from ilkit.policies.renormalize import refit_observation_normalizer
 
 
 RETRAIN_MODES = ("scratch", "finetune")
+QUERY_MODES = ("all", "ensemble:Q")
 RISK_MODES = ("env", "none")
 TRAIN_SEED_STRIDE = 1000
 """Training-seed offset between the policies of one round (``train_seeds`` > 1); rounds differ by 1."""
@@ -61,6 +64,26 @@ def check_retrain(retrain: str, finetune_steps: int | None) -> None:
         raise IlkitError(f"--retrain {retrain!r}: use {' or '.join(RETRAIN_MODES)}")
     if finetune_steps is not None and (retrain != "finetune" or finetune_steps < 1):
         raise IlkitError(f"--finetune-steps {finetune_steps}: needs --retrain finetune and a count >= 1")
+
+
+def check_query(query: str, train_seeds: int, gate: str) -> float | None:
+    """``--query``: ``all`` (None: label every visited state) or ``ensemble:Q`` (the threshold Q >= 0).
+
+    ``ensemble:Q`` asks the expert only where the previous round's ``train_seeds`` policies disagree by
+    more than Q (``Ensemble.disagreement`` of their deterministic actions), so it needs ``train_seeds`` >= 2
+    and plain DAgger (a gated run's labels are its interventions)."""
+    if query == "all":
+        return None
+    name, _, arg = query.partition(":")
+    try:
+        q = float(arg)
+    except ValueError:
+        q = -1.0
+    if name != "ensemble" or not q >= 0:
+        raise IlkitError(f"--query {query!r}: use all or ensemble:Q with Q >= 0")
+    if train_seeds < 2 or gate != "none":
+        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble) and --gate none (plain DAgger)")
+    return q
 
 
 def check_risk(risk: str) -> None:
@@ -103,6 +126,11 @@ class DaggerConfig:
     """A trained run to use as the round-0 policy (its demos come from ``data`` or its training dataset)."""
     episodes_per_round: int = 10
     beta: str = "constant:0.0"
+    query: str = "all"
+    """Which visited states of a DAgger rollout the expert labels: ``all``, or ``ensemble:Q``, only those where
+    the previous round's ``train_seeds`` policies (deterministic) disagree by more than Q (EnsembleDAgger-style
+    queries; discrete actions: the fraction of them whose choice differs from their vote). Only queried
+    states count as labels and are trained on; the expert still watches every step for the logs."""
     retrain: str = "scratch"
     """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
     normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""
@@ -155,6 +183,7 @@ class DaggerConfig:
         if self.gate not in ("none", "auto", "human"):
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
         check_risk(self.risk)
+        check_query(self.query, self.train_seeds, self.gate)
         if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
             raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
         if self.train_seeds < 1:
@@ -205,6 +234,9 @@ class DaggerRun:
                                  f"{self.info.action.to_json()})")
         if cfg.init_run is not None:
             from ilkit.policies.checkpoint import read_config
+
+            if cfg.query != "all":
+                raise IlkitError(f"--query {cfg.query}: round 1 asks round 0's trained policies, and --init gives one untrained-here policy")
 
             if "ensemble" in read_config(cfg.init_run):
                 raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
@@ -336,6 +368,23 @@ class DaggerRun:
         return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
                          window=cfg.gate_window)
 
+    def query_ensemble(self, round_index: int) -> Ensemble | None:
+        """Round ``round_index``'s policies as one deterministic ensemble, when ``query`` asks for one."""
+        if check_query(self.cfg.query, self.cfg.train_seeds, self.cfg.gate) is None:
+            return None
+        base = self.root / f"round_{round_index:03d}"
+        members = [load_policy(base if j == 0 else base / f"train_seed_{j}") for j in range(self.cfg.train_seeds)]
+        ens = Ensemble([m for m in members if isinstance(m, Policy)])
+        ens.set_inference(deterministic=True)
+        return ens
+
+    def queried(self, ensemble: Ensemble, obs: np.ndarray) -> np.ndarray:
+        """(T,) True at the visited states whose members' disagreement exceeds the ``query`` threshold."""
+        q = check_query(self.cfg.query, self.cfg.train_seeds, self.cfg.gate)
+        n = ensemble.config.n_obs
+        idx = np.clip(np.arange(len(obs))[:, None] + np.arange(1 - n, 1)[None, :], 0, None)  # each step's history, start padded
+        return ensemble.disagreement(torch.from_numpy(np.asarray(obs)[idx]).float()).numpy() > q
+
     def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
         cfg = self.cfg
 
@@ -395,9 +444,12 @@ class DaggerRun:
                 round_stats = [done[s] for s in seeds if s in done]
                 todo = [s for s in seeds if s not in done]
 
+                asker = self.query_ensemble(r - 1)
+
                 def on_episode(res: EpisodeResult) -> None:
                     st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
-                                        interface=self.interface, tau=cfg.tau, discrete=self.discrete)
+                                        interface=self.interface, tau=cfg.tau, discrete=self.discrete,
+                                        label_mask=None if asker is None else self.queried(asker, res.obs))
                     round_stats.append(st)
                     if self.on_rollout is not None:
                         self.on_rollout(st)

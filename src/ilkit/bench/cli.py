@@ -109,6 +109,7 @@ def bench_dagger(
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each DAgger / HG-DAgger learner rollout after N steps."),
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
     beta: str = typer.Option("constant:0", "--beta", help="Plain DAgger's beta schedule (as in ilkit dagger)."),
+    query: str = typer.Option("all", "--query", help="Plain DAgger's queries (as in ilkit dagger): all or ensemble:Q (needs --train-seeds >= 2)."),
     retrain: str = typer.Option("scratch", "--retrain", help="DAgger / HG-DAgger per round: scratch or finetune (as in ilkit dagger)."),
     finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: steps of each fine-tuned round (default: --steps)."),
     train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per point from seeds s + 1000 j on the same data; the point is their mean."),
@@ -127,7 +128,7 @@ def bench_dagger(
         seed=seed, policy=policy, bc_demos=parse_list(bc_demos, int, "--bc-demos"), init_demos=init_demos, rounds=rounds, per_round=per_round,
         steps=steps, hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk,
         gate_window=gate_window, recover_steps=recover_steps, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
-        methods=parse_list(methods, str, "--methods"), beta=beta, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
+        methods=parse_list(methods, str, "--methods"), beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
         repeats=repeats, refine_bc=refine_bc)
     if quick:  # the smoke sizes, with every option given on the command line on top
         cfg = replace(BenchConfig.quick(seed), **{k: v for k, v in settings.items() if typed(ctx, k)})

@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
-from ilkit.algos.dagger import TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_retrain, check_risk, mean_evaluations
+from ilkit.algos.dagger import (TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_query, check_retrain, check_risk,
+                                mean_evaluations)
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
@@ -73,6 +74,8 @@ class BenchConfig:
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
     """Plain DAgger's beta schedule (``ilkit dagger --beta``); HG-DAgger's gate decides instead."""
+    query: str = "all"
+    """Plain DAgger's queries (``ilkit dagger --query``): ``all`` or ``ensemble:Q`` (needs ``train_seeds`` >= 2)."""
     retrain: str = "scratch"
     """DAgger / HG-DAgger per round: ``scratch`` (a fresh policy) or ``finetune`` (continue the last round's)."""
     finetune_steps: int | None = None
@@ -103,6 +106,8 @@ class BenchConfig:
         bad += [f"--recover-steps {self.recover_steps}"] if self.recover_steps < 1 else []
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
+        if "dagger" in self.methods:
+            check_query(self.query, self.train_seeds, "none")
         check_retrain(self.retrain, self.finetune_steps)
         check_risk(self.risk)
         unknown = [m for m in self.methods if m not in METHODS]
@@ -154,7 +159,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
         gate = METHODS[method]
         for sampler in SAMPLERS:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
-                                beta=cfg.beta, retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
+                                beta=cfg.beta, query=cfg.query if method == "dagger" else "all", retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
                                 eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
