@@ -33,14 +33,19 @@ def test_expert_vector_equals_serial(name):
         assert {r.info["passed_side"] for r in serial} == {"left", "right"}
 
 
-def test_policy_vector_equals_in_process_and_serial():
+def tiny_fork_policy(head: str):
+    """An untrained, seeded chunk-2 policy of ``head`` for fork's observations."""
     torch = pytest.importorskip("torch")
     torch.manual_seed(0)
-    cfg = PolicyConfig(head="mse", obs_shape=(6,), action_dim=1, hidden=16, depth=1, chunk=2)
+    cfg = PolicyConfig(head=head, obs_shape=(6,), action_dim=1, hidden=16, depth=1, chunk=2)
     norm = Normalizer.fit({"observation.state": np.random.default_rng(0).normal(size=(50, 6)),
                            "action": np.random.default_rng(1).uniform(-1, 1, size=(50, 1))},
                           {"observation.state": "mean_std", "action": "min_max"})
-    policy = build_policy(cfg, norm)
+    return build_policy(cfg, norm)
+
+
+def test_policy_vector_equals_in_process_and_serial():
+    policy = tiny_fork_policy("mse")
     _, serial = evaluate_policy(policy, "fork", 6, seed=3, num_envs=1)
     _, lockstep = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3)
     _, vector = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3, parallel=True)
@@ -53,13 +58,7 @@ def test_policy_vector_equals_in_process_and_serial():
 def test_sampling_policy_vector_equals_in_process_at_the_same_width():
     # the README's claim: a head that samples shares one seeded generator across the batch, so the
     # parallel runner reproduces the in-process one at the same width (and only there)
-    torch = pytest.importorskip("torch")
-    torch.manual_seed(0)
-    cfg = PolicyConfig(head="mdn", obs_shape=(6,), action_dim=1, hidden=16, depth=1, chunk=2)
-    norm = Normalizer.fit({"observation.state": np.random.default_rng(0).normal(size=(50, 6)),
-                           "action": np.random.default_rng(1).uniform(-1, 1, size=(50, 1))},
-                          {"observation.state": "mean_std", "action": "min_max"})
-    policy = build_policy(cfg, norm)
+    policy = tiny_fork_policy("mdn")
     _, lockstep = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3)
     _, vector = evaluate_policy(policy, "fork", 6, seed=3, num_envs=3, parallel=True)
     assert_same(lockstep, vector)
