@@ -117,13 +117,12 @@ class BenchConfig:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
         check_metaworld_obs(self.metaworld_obs)
-        if self.chunk >= 1:
-            try:
-                check_settings(self.policy, chunk=self.chunk, hidden=self.hidden, depth=self.depth)
-            except IlkitError as e:
-                raise IlkitError(f"bench dagger: {e}") from None
         if self.chunk < 1:
             raise IlkitError(f"bench dagger: --chunk {self.chunk}: use a chunk length >= 1")
+        try:
+            check_settings(self.policy, chunk=self.chunk, hidden=self.hidden, depth=self.depth)
+        except IlkitError as e:
+            raise IlkitError(f"bench dagger: {e}") from None
         try:
             make_executor(self.execute, self.chunk)
         except IlkitError as e:
