@@ -25,7 +25,7 @@ from __future__ import annotations
 import csv
 import json
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Callable
 
@@ -35,6 +35,7 @@ import torch
 
 from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
+from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query  # re-exported: the run's API
 from ilkit.collect.gates import AutoGate, action_deviations, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
@@ -51,157 +52,13 @@ from ilkit.policies.policy import Policy, build_policy
 from ilkit.policies.renormalize import refit_observation_normalizer
 
 
-RETRAIN_MODES = ("scratch", "finetune")
-QUERY_MODES = ("all", "ensemble:Q")
-RISK_MODES = ("env", "none")
-TRAIN_SEED_STRIDE = 1000
-"""Training-seed offset between the policies of one round (``train_seeds`` > 1); rounds differ by 1."""
-
-
-def check_retrain(retrain: str, finetune_steps: int | None) -> None:
-    """One-line errors for ``--retrain`` and ``--finetune-steps`` (shared by ilkit dagger and bench dagger)."""
-    if retrain not in RETRAIN_MODES:
-        raise IlkitError(f"--retrain {retrain!r}: use {' or '.join(RETRAIN_MODES)}")
-    if finetune_steps is not None and (retrain != "finetune" or finetune_steps < 1):
-        raise IlkitError(f"--finetune-steps {finetune_steps}: needs --retrain finetune and a count >= 1")
-
-
-def check_query(query: str, train_seeds: int, gate: str) -> float | None:
-    """``--query``: ``all`` (None: label every visited state) or ``ensemble:Q`` (the threshold Q >= 0).
-
-    ``ensemble:Q`` asks the expert only where the previous round's ``train_seeds`` policies disagree by
-    more than Q (``Ensemble.disagreement`` of their deterministic actions), so it needs ``train_seeds`` >= 2
-    and plain DAgger (a gated run's labels are its interventions)."""
-    if query == "all":
-        return None
-    name, _, arg = query.partition(":")
-    try:
-        q = float(arg)
-    except ValueError:
-        q = -1.0
-    if name != "ensemble" or not q >= 0:
-        raise IlkitError(f"--query {query!r}: use all or ensemble:Q with Q >= 0")
-    if train_seeds < 2 or gate != "none":
-        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble) and --gate none (plain DAgger)")
-    return q
-
-
-def check_risk(risk: str) -> None:
-    """One-line error for ``--risk`` (shared by ilkit dagger and bench dagger)."""
-    if risk not in RISK_MODES:
-        raise IlkitError(f"--risk {risk!r}: use {' or '.join(RISK_MODES)}")
-
-
-def beta_schedule(spec: str) -> Callable[[int], float]:
-    """beta_i for round i >= 1: ``constant:B``, ``linear:R0`` (1 - i/R0, floored at 0), ``exponential:p`` (p^i)."""
-    name, _, arg = spec.partition(":")
-    try:
-        v = float(arg)
-    except ValueError:
-        raise IlkitError(f"--beta {spec!r}: use constant:B, linear:R0 or exponential:p") from None
-    if name == "constant" and 0.0 <= v <= 1.0:
-        return lambda i: v
-    if name == "linear" and v > 0:
-        return lambda i: max(0.0, 1.0 - i / v)
-    if name == "exponential" and 0.0 <= v <= 1.0:
-        return lambda i: v ** i
-    raise IlkitError(f"--beta {spec!r}: constant:B and exponential:p need 0 <= B, p <= 1; linear:R0 needs R0 > 0")
-
-
-@dataclass
-class DaggerConfig:
-    """Everything a DAgger run needs; saved as RUNDIR/dagger.json."""
-
-    env: str
-    policy: str = "mse"
-    """Head name (see ilkit.policies.HEADS)."""
-    expert: str = "scripted"
-    rounds: int = 5
-    """DAgger rounds after round 0 (round 0 trains on the demonstrations)."""
-    demos: int = 20
-    """Initial expert episodes to collect (ignored with ``data``)."""
-    data: str | None = None
-    """An existing demonstrations dataset to start from instead of collecting."""
-    init_run: str | None = None
-    """A trained run to use as the round-0 policy (its demos come from ``data`` or its training dataset)."""
-    episodes_per_round: int = 10
-    beta: str = "constant:0.0"
-    query: str = "all"
-    """Which visited states of a DAgger rollout the expert labels: ``all``, or ``ensemble:Q``, only those where
-    the previous round's ``train_seeds`` policies (deterministic) disagree by more than Q (EnsembleDAgger-style
-    queries; discrete actions: the fraction of them whose choice differs from their vote). Only queried
-    states count as labels and are trained on; the expert still watches every step for the logs."""
-    retrain: str = "scratch"
-    """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
-    normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""
-    finetune_steps: int | None = None
-    """Training steps of each fine-tuned round (None: ``steps``); round 0 always trains ``steps``."""
-    sampler: str = "uniform"
-    gate: str = "none"
-    """none: DAgger (beta mixture); auto: simulated supervisor; human: a teleop device."""
-    execute: str | None = None
-    """Executor spec for learner rollouts and evaluation (default: the policy's)."""
-    tau: float = 0.3
-    """Action deviation counted as disagreement, and the auto gate's take-over threshold."""
-    recover_steps: int = 5
-    """Auto gate: safe, agreeing steps before handing control back."""
-    gate_window: int = 1
-    """Auto gate: steps over which the learner's deviation is averaged before it is compared with ``tau``
-    (1: every step on its own; see ``ilkit.collect.gates.AutoGate``)."""
-    risk: str = "env"
-    """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
-    action deviation."""
-    pre_steps: int = 5
-    """Learner steps before an intervention tagged ``pre_intervention``."""
-    rollout_steps: int | None = None
-    """Cap on the steps of each learner rollout (None: the env's own limit); evaluation is never capped.
-    A rollout that has not ended by then is truncated, so a stalled learner costs at most this many labels."""
-    train_seeds: int = 1
-    """Policies trained per round on the same data, from seeds seed + round + 1000 j (j = 0..N-1); the round's
-    success_rate, mean_return and disagreement are their means (a figure less at the mercy of one seed).
-    Policy j = 0 drives the next round's rollouts and is the round's policy; the others are saved in
-    round_NNN/train_seed_J/. A fine-tuned policy j starts from round N-1's policy 0."""
-    steps: int = 2000
-    batch_size: int = 256
-    lr: float = 1e-3
-    hidden: int = 256
-    depth: int = 3
-    chunk: int = 1
-    n_obs: int = 1
-    obs_dims: list[int] | None = None
-    """Observation indices the policy reads (``ilkit train --obs-dims``); None reads all."""
-    eval_episodes: int = 50
-    eval_seed: int = 1000
-    seed: int = 0
-    num_envs: int = 16
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        beta_schedule(self.beta)
-        make_sampler(self.sampler, ["expert", "policy"])  # a bad --sampler fails before any work
-        check_retrain(self.retrain, self.finetune_steps)
-        if self.gate not in ("none", "auto", "human"):
-            raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
-        check_risk(self.risk)
-        check_query(self.query, self.train_seeds, self.gate)
-        if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
-            raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
-        if self.train_seeds < 1:
-            raise IlkitError(f"--train-seeds must be >= 1, got {self.train_seeds}")
-        if self.gate_window < 1:
-            raise IlkitError(f"--gate-window must be >= 1, got {self.gate_window}")
-        if self.rollout_steps is not None and self.rollout_steps < 1:
-            raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
-        if self.data is None and self.init_run is None and self.demos < 1:
-            raise IlkitError("--demos must be >= 1 (or give --data DIR)")
-
-
 # ---- the run -------------------------------------------------------------------------------------------
 class DaggerRun:
     """One run directory: config, buffers, round log; ``run()`` continues after the last finished round."""
 
     def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None) -> None:
         self.cfg, self.root = config, Path(root)
+        self.query_threshold = check_query(config.query, config.train_seeds, config.gate)  # None: label every visited state
         self.on_rollout = on_rollout  # test hook: called after each committed rollout
         spec = env_spec(config.env)
         self.risk = spec.risk if config.risk == "env" else None
@@ -248,21 +105,10 @@ class DaggerRun:
         if not path.is_file():
             raise IlkitError(f"--resume {root}: no dagger.json there (not a DAgger run directory)")
         try:
-            saved = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise IlkitError(f"--resume {root}: dagger.json is not valid JSON ({e})") from None
-        if not isinstance(saved, dict):
-            raise IlkitError(f"--resume {root}: dagger.json must hold a JSON object, got {type(saved).__name__}")
-        unknown = sorted(set(saved) - {f.name for f in fields(DaggerConfig)})
-        if unknown:
-            raise IlkitError(f"--resume {root}: dagger.json has unknown fields {', '.join(unknown)}")
-        for f in fields(DaggerConfig):
-            if f.name in saved and not _json_fits(saved[f.name], str(f.type)):
-                raise IlkitError(f"--resume {root}: dagger.json field {f.name} = {saved[f.name]!r} is not of type {f.type}")
-        try:
-            cfg = DaggerConfig(**saved)
-        except (TypeError, ValueError) as e:
-            raise IlkitError(f"--resume {root}: dagger.json is malformed ({e})") from None
+            text = path.read_text()
+        except UnicodeDecodeError:
+            raise IlkitError(f"--resume {root}: dagger.json is not UTF-8 text") from None
+        cfg = DaggerConfig.from_json(text, where=f"--resume {root}: dagger.json")
         if rounds is not None:
             cfg.rounds = rounds
         return cls(cfg, root, **kw)
@@ -370,7 +216,7 @@ class DaggerRun:
 
     def query_ensemble(self, round_index: int) -> Ensemble | None:
         """Round ``round_index``'s policies as one deterministic ensemble, when ``query`` asks for one."""
-        if check_query(self.cfg.query, self.cfg.train_seeds, self.cfg.gate) is None:
+        if self.query_threshold is None:
             return None
         base = self.root / f"round_{round_index:03d}"
         members = [load_policy(base if j == 0 else base / f"train_seed_{j}") for j in range(self.cfg.train_seeds)]
@@ -380,10 +226,9 @@ class DaggerRun:
 
     def queried(self, ensemble: Ensemble, obs: np.ndarray) -> np.ndarray:
         """(T,) True at the visited states whose members' disagreement exceeds the ``query`` threshold."""
-        q = check_query(self.cfg.query, self.cfg.train_seeds, self.cfg.gate)
         n = ensemble.config.n_obs
         idx = np.clip(np.arange(len(obs))[:, None] + np.arange(1 - n, 1)[None, :], 0, None)  # each step's history, start padded
-        return ensemble.disagreement(torch.from_numpy(np.asarray(obs)[idx]).float()).numpy() > q
+        return ensemble.disagreement(torch.from_numpy(np.asarray(obs)[idx]).float()).numpy() > self.query_threshold
 
     def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
         cfg = self.cfg
@@ -475,21 +320,6 @@ class DaggerRun:
             if progress is not None:
                 progress(row)
         return rows
-
-
-_JSON_TYPES: dict[str, tuple[type, ...]] = {"int": (int,), "float": (int, float), "str": (str,), "bool": (bool,),
-                                           "dict[str, Any]": (dict,), "list[int]": (list,)}
-
-
-def _json_fits(value: Any, annotation: str) -> bool:
-    """Whether a dagger.json value fits a DaggerConfig field's annotation (``int``, ``str | None``, ...)."""
-    base, _, rest = annotation.partition(" | ")
-    if rest == "None" and value is None:
-        return True
-    kinds = _JSON_TYPES.get(base, (object,))
-    if bool not in kinds and isinstance(value, bool):
-        return False
-    return isinstance(value, kinds) and (base != "list[int]" or all(isinstance(v, int) and not isinstance(v, bool) for v in value))
 
 
 def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:

@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
-from ilkit.algos.dagger import (TRAIN_SEED_STRIDE, DaggerConfig, DaggerRun, beta_schedule, check_query, check_retrain, check_risk,
-                                mean_evaluations)
+from ilkit.algos.dagger import DaggerRun, mean_evaluations
+from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query, check_retrain, check_risk
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
