@@ -120,10 +120,31 @@ def test_bad_input_is_one_line_exit_2(args, message):
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.parametrize(
+    ("args", "command", "message"),
+    [
+        (["train", "--bogus"], "ilkit train", "No such option: --bogus"),
+        (["info"], "ilkit info", "Missing argument 'dataset'."),
+        (["bench", "dagger", "--rounds", "abc"], "ilkit bench dagger", "Invalid value for '--rounds'"),
+    ],
+)
+def test_a_usage_error_is_one_line_naming_the_command(args, command, message):
+    proc = ilkit(*args, ok=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{command}: error: {message}") and lines[0].endswith(f"(see '{command} --help')")
+
+
+def test_a_bare_group_prints_its_help_and_help_exits_0():
+    proc = ilkit("bench", ok=False)
+    assert proc.returncode == 2 and "Usage: ilkit bench" in proc.stdout and "dagger" in proc.stdout and not proc.stderr
+    assert "Usage: ilkit train" in ilkit("train", "--help").stdout
+
+
 def test_an_unforeseen_error_is_one_line_exit_1_and_ilkit_traceback_shows_it(monkeypatch, capsys):
     from ilkit import cli
 
-    def boom():
+    def boom(**_):
         raise ValueError("boom\nsecond line")
 
     monkeypatch.setattr(cli, "app", boom)
@@ -136,6 +157,17 @@ def test_an_unforeseen_error_is_one_line_exit_1_and_ilkit_traceback_shows_it(mon
     monkeypatch.setenv("ILKIT_TRACEBACK", "1")
     with pytest.raises(ValueError, match="boom"):
         cli.main()
+
+
+def test_info_verify_reads_every_episode(tmp_path):
+    data = tmp_path / "d"
+    ilkit("collect", "fork", "--episodes", "2", "--out", str(data))
+    assert last_json(ilkit("info", str(data), "--verify", "--json"))["verified_episodes"] == 2
+    (data / "data" / "episode_000001.parquet").write_bytes(b"PAR1 not a parquet file")
+    assert "verified_episodes" not in last_json(ilkit("info", str(data), "--json"))  # metadata alone looks fine
+    proc = ilkit("info", str(data), "--verify", ok=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()] and "episode 1: cannot read data/episode_000001.parquet" in proc.stderr
 
 
 def test_train_refuses_an_out_that_holds_files(tmp_path):

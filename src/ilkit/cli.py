@@ -53,12 +53,19 @@ def collect(
 @app.command()
 def info(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
+    verify: bool = typer.Option(False, "--verify", help="Also read every episode's parquet file and check it "
+                                "against the metadata (rows, columns, shapes, dtypes, finite values)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Summarize a dataset: episodes, steps, sources, interfaces, success."""
     from ilkit.data import Dataset
 
-    s = Dataset(dataset).summary()
+    ds = Dataset(dataset)
+    s = ds.summary()
+    if verify:
+        for _ in ds.iter_episodes():  # each load validates; the first bad episode is a one-line error
+            pass
+        s["verified_episodes"] = len(ds)
     lines = [f"{k}: {v}" for k, v in s.items() if k != "problems"]
     lines += [f"problem: {p}" for p in s["problems"]]
     _out(s, json_out, "\n".join(lines))
@@ -286,7 +293,7 @@ def main() -> None:
     """Console entry point: IlkitError and bad paths become one line on stderr and exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
-        app()
+        rc = app(prog_name="ilkit", standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message
     except IlkitError as e:
         typer.echo(f"ilkit: error: {e}", err=True)
         sys.exit(2)
@@ -297,11 +304,32 @@ def main() -> None:
         typer.echo("ilkit: interrupted", err=True)
         sys.exit(130)
     except Exception as e:  # noqa: BLE001 - anything else is a bug or an unforeseen input: still one line
+        if _is_click_error(e):
+            _click_error(e)
         if os.environ.get("ILKIT_TRACEBACK"):
             raise
         first = (str(e).splitlines() or [""])[0][:300]
         typer.echo(f"ilkit: internal error: {type(e).__name__}: {first} (rerun with ILKIT_TRACEBACK=1 for the traceback)", err=True)
         sys.exit(1)
+    sys.exit(rc if isinstance(rc, int) else 0)
+
+
+def _is_click_error(e: Exception) -> bool:
+    """A click (or typer's vendored click) usage or parameter error: it knows its exit code and message."""
+    return isinstance(getattr(e, "exit_code", None), int) and callable(getattr(e, "format_message", None))
+
+
+def _click_error(e: Exception) -> None:
+    """Prints a usage error as one line naming the command (a bare group's help as its help), and exits."""
+    ctx = getattr(e, "ctx", None)
+    where = ctx.command_path if ctx is not None else "ilkit"
+    if type(e).__name__ == "NoArgsIsHelpError":  # ``ilkit`` or ``ilkit bench`` alone: their help, as before
+        typer.echo(e.format_message().rstrip("\n"))  # type: ignore[attr-defined]
+    else:
+        hint = f" (see '{where} --help')" if ctx is not None else ""
+        message = " ".join(e.format_message().split())  # type: ignore[attr-defined]
+        typer.echo(f"{where}: error: {message}{hint}", err=True)
+    sys.exit(e.exit_code)  # type: ignore[attr-defined]
 
 
 if __name__ == "__main__":

@@ -45,3 +45,12 @@ def test_chunk_one_history_one_is_plain_bc():
     assert b[OBS][:, 0, 0].tolist() == list(range(9))
     assert b[ACTION][:, 0, 0].tolist() == [10 * i for i in range(9)]
     assert not b[ACTION_IS_PAD].any()
+
+
+def test_a_chunk_longer_than_every_episode_is_warned_about(caplog):
+    with caplog.at_level("WARNING", logger="ilkit"):
+        Windows(two_episodes(), chunk=5)  # the longest episode has 5 steps: the first window is all real
+    assert not caplog.records
+    with caplog.at_level("WARNING", logger="ilkit"):
+        Windows(two_episodes(), chunk=6)
+    assert len(caplog.records) == 1 and "chunk 6 is longer than every episode (the longest has 5 steps)" in caplog.text

@@ -11,12 +11,16 @@ The index arrays are built once; a batch is one vectorized gather, with no per-s
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import torch
 
 from ilkit.data.dataset import StepArrays
 from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
 from ilkit.errors import IlkitError
+
+log = logging.getLogger("ilkit")
 
 
 class Windows:
@@ -28,6 +32,10 @@ class Windows:
         self.n_obs, self.chunk = n_obs, chunk
         self.steps = steps
         n = len(steps.action)
+        longest = int((steps.ends - steps.starts).max()) + 1 if n else 0
+        if n and chunk > longest:
+            log.warning("chunk %d is longer than every episode (the longest has %d steps): every chunk ends in padding "
+                        "(action_is_pad), which the loss ignores", chunk, longest)
         t = np.arange(n, dtype=np.int64)
         start = steps.starts[steps.episode]  # (N,)
         end = steps.ends[steps.episode]  # (N,)
