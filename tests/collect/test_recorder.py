@@ -39,13 +39,24 @@ def test_parallel_collect_records_the_same_episodes(tmp_path):
     collect("lunarlander-continuous", tmp_path / "serial", 3, seed=7, keep="all", num_envs=1)
     collect("lunarlander-continuous", tmp_path / "vector", 3, seed=7, keep="all", num_envs=3, parallel=True)
     a, b = Dataset(tmp_path / "serial"), Dataset(tmp_path / "vector")
-    by_seed = {e.meta.seed: e for e in b.iter_episodes()}
-    # Which 3 of the batch finish first may differ with 3 slots; episodes of the same seed must be equal.
-    common = [ep for ep in a.iter_episodes() if ep.meta.seed in by_seed]
-    assert len(common) >= 2
-    for ep in common:
-        other = by_seed[ep.meta.seed]
+    assert [m.seed for m in a.episodes] == [m.seed for m in b.episodes] == [7, 8, 9]
+    for ep, other in zip(a.iter_episodes(), b.iter_episodes()):
         assert (ep.obs == other.obs).all() and (ep.action == other.action).all() and ep.meta.success == other.meta.success
+
+
+def test_episodes_are_written_in_seed_order_whatever_num_envs_or_count(tmp_path):
+    # Fork's episodes differ in length, so with 8 lockstep envs they finish out of seed order; before,
+    # they were written as they finished, and the spares dropped were the longest: a dataset's first n
+    # episodes depended on num_envs and on how many were collected.
+    collect("fork", tmp_path / "eight", 6, seed=0, num_envs=8)
+    collect("fork", tmp_path / "one", 6, seed=0, num_envs=1)
+    collect("fork", tmp_path / "two", 2, seed=0, num_envs=8)
+    eight, one, two = (Dataset(tmp_path / n) for n in ("eight", "one", "two"))
+    assert len({m.length for m in eight.episodes}) > 1  # the finishing order really differs from the seed order
+    assert [m.seed for m in eight.episodes] == [m.seed for m in one.episodes] == list(range(6))
+    assert [m.seed for m in two.episodes] == [0, 1]
+    for ep, other in zip(two.iter_episodes(), eight.iter_episodes()):
+        assert (ep.obs == other.obs).all() and (ep.action == other.action).all()
 
 
 def test_dart_noise_moves_the_states_but_records_the_experts_clean_labels(tmp_path):

@@ -54,6 +54,8 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
     ``parallel=True`` runs the ``num_envs`` envs in worker processes (same episodes).
     ``action_noise`` > 0 collects DART-style: the expert's action plus noise is executed and the
     expert's clean action is recorded (see ``NoisyExpertAgent``); the episode's tags say how much.
+    Episodes are written in seed order, each as soon as every lower seed of its batch is written, so
+    a kill loses the episodes in progress and those finished behind them (fewer than ``num_envs``).
     """
     if keep not in ("success", "all"):
         raise IlkitError(f"--keep {keep!r}: use success or all")
@@ -73,6 +75,18 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
         # A little slack so that one failure does not cost a whole new batch (new envs) for one episode.
         batch = list(range(next_seed, next_seed + min(max_attempts - attempts, episodes - kept + 2)))
         next_seed += len(batch)
+
+        waiting: dict[int, EpisodeResult] = {}  # finished, behind a lower seed still running
+        order = iter(batch)
+        due = [next(order)]
+
+        def finished(res: EpisodeResult) -> None:
+            """Episodes finish in any order (shorter ones first); they are written in seed order, so a
+            dataset's first n episodes are those of its lowest seeds whatever ``num_envs`` or the count."""
+            waiting[res.seed] = res
+            while due[0] in waiting:
+                record(waiting.pop(due[0]))
+                due[0] = next(order, None)
 
         def record(res: EpisodeResult) -> None:
             nonlocal kept, successes, attempts
@@ -98,7 +112,7 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
             agent = ExpertAgent(experts, envs[0].action_space)
             return NoisyExpertAgent(agent, action_noise) if action_noise > 0 else agent
 
-        run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=record,
+        run_episodes(lambda: make_env(env_name, **env_kwargs), make_agent, batch, num_envs=num_envs, on_episode=finished,
                      parallel=parallel)
     if kept < episodes:
         raise IlkitError(f"collect {env_name}: kept only {kept} of {episodes} episodes after {attempts} attempts (try --keep all)")
