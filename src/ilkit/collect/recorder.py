@@ -77,16 +77,16 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
         next_seed += len(batch)
 
         waiting: dict[int, EpisodeResult] = {}  # finished, behind a lower seed still running
-        order = iter(batch)
-        due = [next(order)]
+        due = batch[0]  # the batch's seeds are consecutive
 
         def finished(res: EpisodeResult) -> None:
             """Episodes finish in any order (shorter ones first); they are written in seed order, so a
             dataset's first n episodes are those of its lowest seeds whatever ``num_envs`` or the count."""
+            nonlocal due
             waiting[res.seed] = res
-            while due[0] in waiting:
-                record(waiting.pop(due[0]))
-                due[0] = next(order, None)
+            while due in waiting:
+                record(waiting.pop(due))
+                due += 1
 
         def record(res: EpisodeResult) -> None:
             nonlocal kept, successes, attempts

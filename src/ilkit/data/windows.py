@@ -32,7 +32,7 @@ class Windows:
         self.n_obs, self.chunk = n_obs, chunk
         self.steps = steps
         n = len(steps.action)
-        longest = int((steps.ends - steps.starts).max()) + 1 if n else 0
+        longest = max((m.length for m in steps.metas), default=0)
         if n and chunk > longest:
             log.warning("chunk %d is longer than every episode (the longest has %d steps): every chunk ends in padding "
                         "(action_is_pad), which the loss ignores", chunk, longest)
