@@ -67,7 +67,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "compounding", "--noise", "-0.5"], "--noise must be >= 0"),
         (["train", "/nonexistent/x", "--policy", "ar", "--out", "/nonexistent/r", "--head-kwargs", "bins"], "--head-kwargs 'bins': expected key=value"),
         (["bench", "multimodal", "--heads", "ar", "--head-kwargs", "ar:bins"], "expected HEAD:key=value"),
-        (["bench", "dagger", "--envs", "fork", "--per-round", "0"], "bench dagger: --per-round 0"),
+        (["bench", "dagger", "--envs", "fork", "--per-round", "0"], "error: --per-round 0"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--ensemble", "0"], "--ensemble must be >= 1"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
         (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
@@ -78,31 +78,31 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "dagger", "--envs", "fork", "--beta", "linear:0"], "--beta 'linear:0'"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--rollout-steps", "0"], "--rollout-steps must be >= 1"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--train-seeds", "0"], "--train-seeds must be >= 1"),
-        (["bench", "dagger", "--envs", "fork", "--train-seeds", "0"], "bench dagger: --train-seeds 0"),
+        (["bench", "dagger", "--envs", "fork", "--train-seeds", "0"], "error: --train-seeds 0"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--gate", "auto", "--risk", "often"], "--risk 'often': use env or none"),
         (["bench", "dagger", "--envs", "fork", "--risk", "often"], "--risk 'often': use env or none"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--gate", "auto", "--gate-window", "0"], "--gate-window must be >= 1"),
-        (["bench", "dagger", "--envs", "fork", "--gate-window", "0"], "bench dagger: --gate-window 0"),
-        (["bench", "dagger", "--envs", "fork", "--recover-steps", "0"], "bench dagger: --recover-steps 0"),
+        (["bench", "dagger", "--envs", "fork", "--gate-window", "0"], "error: --gate-window 0"),
+        (["bench", "dagger", "--envs", "fork", "--recover-steps", "0"], "error: --recover-steps 0"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
         (["train", "/nonexistent/x", "--out", "/nonexistent/r", "--lr", "nan"], "lr must be > 0, got nan"),
         (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--plot", "/nonexistent/p.txt"], "use a file ending in .png"),
         (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--video", "/nonexistent/v.gif", "--video-episodes", "-1"],
          "--video-episodes must be >= 1"),
         (["collect", "fork", "--out", "/nonexistent/x", "--episodes", "1", "--env-kwargs", "perturb=2"], "bad --env-kwargs {'perturb': 2}"),
-        (["demo", "--out", "/nonexistent/d", "--demos", "0"], "ilkit demo: --demos 0"),
-        (["demo", "--out", "/nonexistent/d", "--episodes", "0"], "ilkit demo: --episodes 0"),
+        (["demo", "--out", "/nonexistent/d", "--demos", "0"], "error: --demos 0"),
+        (["demo", "--out", "/nonexistent/d", "--episodes", "0"], "error: --episodes 0"),
         (["bench", "compounding", "--horizons", "0,10"], "need at least two different horizons >= 1"),
         (["bench", "compounding", "--plot", "/nonexistent/c.txt"], "use a file ending in .png"),
         (["bench", "chunking", "--perturb", ""], "--perturb '': expected at least one value"),
         (["bench", "dagger", "--quick", "--envs", "fork", "--policy", "bogus"], "unknown policy 'bogus'"),
         (["bench", "dagger", "--quick", "--envs", "fork", "--chunk", "0"], "--chunk 0"),
-        (["bench", "multimodal", "--out", "/nonexistent/m", "--chunk", "0"], "bench multimodal: chunk must be >= 1"),
+        (["bench", "multimodal", "--out", "/nonexistent/m", "--chunk", "0"], "chunk must be >= 1"),
         (["bench", "multimodal", "--out", "/nonexistent/m", "--head-kwargs", "mdn:components=0"], "components=0 is invalid"),
         (["bench", "chunking", "--out", "/nonexistent/c", "--hidden", "0"], "hidden must be >= 1"),
         (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "lunarlander", "--discrete-policy", "mse"], "needs continuous actions"),
         (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "pusht"], "task 'pusht' has no scripted expert"),
-        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "fork", "--execute", "bogus"], "bench suite: unknown executor"),
+        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "fork", "--execute", "bogus"], "unknown executor"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--query", "ensemble:0.1"], "needs --train-seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "ensemble:0.1"], "needs --train-seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "some"], "--query 'some': use all or ensemble:Q"),
@@ -116,7 +116,8 @@ def test_bad_input_is_one_line_exit_2(args, message):
     proc = ilkit(*args, ok=False)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("ilkit: error:") and message in lines[0]
+    command = " ".join(["ilkit", *args[: 2 if args[0] == "bench" else 1]])
+    assert len(lines) == 1 and lines[0].startswith(f"{command}: error:") and message in lines[0]
     assert "Traceback" not in proc.stderr
 
 

@@ -290,15 +290,15 @@ def demo(
 
 
 def main() -> None:
-    """Console entry point: IlkitError and bad paths become one line on stderr and exit code 2."""
+    """Console entry point: IlkitError and bad paths become one line on stderr naming the command, exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
         rc = app(prog_name="ilkit", standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message
     except IlkitError as e:
-        typer.echo(f"ilkit: error: {e}", err=True)
+        typer.echo(_error_line(_command_path(sys.argv[1:]), str(e)), err=True)
         sys.exit(2)
     except (FileNotFoundError, NotADirectoryError, IsADirectoryError, FileExistsError, PermissionError) as e:
-        typer.echo(f"ilkit: error: {e.filename or ''}: {e.strerror}", err=True)
+        typer.echo(_error_line(_command_path(sys.argv[1:]), f"{e.filename or ''}: {e.strerror}"), err=True)
         sys.exit(2)
     except KeyboardInterrupt:
         typer.echo("ilkit: interrupted", err=True)
@@ -312,6 +312,24 @@ def main() -> None:
         typer.echo(f"ilkit: internal error: {type(e).__name__}: {first} (rerun with ILKIT_TRACEBACK=1 for the traceback)", err=True)
         sys.exit(1)
     sys.exit(rc if isinstance(rc, int) else 0)
+
+
+def _command_path(args: list[str]) -> str:
+    """``ilkit`` and the (sub)command names ARGS start with, e.g. ``ilkit bench dagger``: what an error line names."""
+    command, path = typer.main.get_command(app), ["ilkit"]
+    for arg in args:
+        command = getattr(command, "commands", {}).get(arg)
+        if command is None:
+            break
+        path.append(arg)
+    return " ".join(path)
+
+
+def _error_line(command: str, message: str) -> str:
+    """``COMMAND: error: MESSAGE``, without the command's name a second time where MESSAGE starts with it."""
+    for prefix in (f"{command}: ", f"{command.removeprefix('ilkit ')}: "):
+        message = message.removeprefix(prefix)
+    return f"{command}: error: {message}"
 
 
 def _is_click_error(e: Exception) -> bool:

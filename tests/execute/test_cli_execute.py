@@ -40,4 +40,4 @@ def test_eval_execute_every_executor(run_dir, monkeypatch, capsys, spec, queries
 def test_eval_bad_executor_is_one_line(run_dir, monkeypatch, capsys):
     code, _, err = ilkit(monkeypatch, capsys, "eval", str(run_dir), "--episodes", "1", "--execute", "receding:9")
     assert code == 2
-    assert err.strip() == "ilkit: error: receding:9 needs 1 <= M <= chunk (4)"
+    assert err.strip() == "ilkit eval: error: receding:9 needs 1 <= M <= chunk (4)"
