@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -75,6 +76,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "dagger", "--envs", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
         (["bench", "dagger", "--envs", "fork", "--methods", "dagger,bc"], "--methods dagger,bc: choose from dagger, hg-dagger"),
         (["bench", "dagger", "--envs", "fork", "--rollout-steps", "0"], "--rollout-steps 0"),
+        (["bench", "dagger", "--envs", "fork", "--workdir", str(Path(__file__).parent)], "is not a new or empty folder"),
         (["bench", "dagger", "--envs", "fork", "--beta", "linear:0"], "--beta 'linear:0'"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--rollout-steps", "0"], "--rollout-steps must be >= 1"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--train-seeds", "0"], "--train-seeds must be >= 1"),

@@ -9,6 +9,7 @@ import pytest
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
 from ilkit.bench.dagger import (REPEAT_STRIDE, BenchConfig, each_figure, labels_to_reach, mean_rows, refine_bc, resolvable,
                                 run_bench, save_plot, verdicts)
+from ilkit.algos.dagger import DaggerRun
 from ilkit.data import Dataset
 from ilkit.errors import IlkitError
 
@@ -142,6 +143,19 @@ def test_bench_dagger_quick_rows_have_the_issue_keys(tmp_path):
     assert {(r["method"], r["sampler"]) for r in rows} == {("bc", "uniform"), ("dagger", "uniform"), ("dagger", "balanced:0.5"),
                                                             ("hg-dagger", "uniform"), ("hg-dagger", "balanced:0.5")}
     assert all(r["expert_success_rate"] == 1.0 for r in rows)
+
+
+def test_bench_dagger_keeps_its_runs_in_a_workdir_and_a_kept_run_resumes(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.refine_bc = {"horizon": 10}, ("hg-dagger",), False
+    rows, _, _ = run_bench(["track"], cfg, tmp_path / "w")
+    run = tmp_path / "w" / "track" / "hg-dagger-balanced0.5"
+    kept = [json.loads(x) for x in (run / "rounds.jsonl").read_text().splitlines()]
+    assert [r["expert_labels"] for r in kept] == [r["expert_labels"] for r in rows if r["sampler"] == "balanced:0.5" and r["method"] == "hg-dagger"]
+    more = DaggerRun.resume(run, rounds=cfg.rounds + 1).run()
+    assert [r["round"] for r in more] == list(range(cfg.rounds + 2)) and more[: cfg.rounds + 1] == kept
+    with pytest.raises(IlkitError, match="--workdir .* is not a new or empty folder"):
+        run_bench(["track"], cfg, tmp_path / "w")  # its demos would be appended to
 
 
 def test_bench_dagger_refines_bc_on_each_seeds_own_demos(tmp_path, monkeypatch):

@@ -349,13 +349,17 @@ def reach_words(curve: list[dict], need: int | None, use_success: bool) -> str:
 
 
 def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None) -> tuple[list[dict], list[dict], list[str]]:
-    """Rows, verdicts, and the env names skipped because they do not resolve here."""
+    """Rows, verdicts, and the env names skipped because they do not resolve here. In ``workdir`` (a new or
+    empty folder) the demos and runs are kept, and ``ilkit dagger --resume DIR --rounds N`` continues a run,
+    e.g. DIR = WORKDIR/metaworld_reach-v3/hg-dagger-balanced0.5 (with repeats, WORKDIR/ENV/seedS/...)."""
+    if workdir is not None and Path(workdir).exists() and (not Path(workdir).is_dir() or any(Path(workdir).iterdir())):
+        raise IlkitError(f"bench dagger: --workdir {workdir} is not a new or empty folder (its demos would be appended to)")
     use = [e for e in envs if resolvable(e)]
     skipped = [e for e in envs if e not in use]
     if not use:
         raise IlkitError(f"bench dagger: none of the envs {', '.join(envs)} is available here")
     tmp = tempfile.TemporaryDirectory() if workdir is None else None
-    root = Path(tmp.name if tmp else workdir)
+    root = Path(tmp.name if tmp else workdir).absolute()  # the runs' saved configs name their demos by this path
     rows: list[dict[str, Any]] = []
     targets: list[dict[str, Any]] = []
     for env in use:
