@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ilkit.algos.dagger import DaggerRun
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
 from ilkit.bench.dagger import (REPEAT_STRIDE, BenchConfig, each_figure, labels_to_reach, mean_rows, refine_bc, resolvable,
                                 run_bench, save_plot, verdicts)
-from ilkit.algos.dagger import DaggerRun
 from ilkit.data import Dataset
 from ilkit.errors import IlkitError
 
