@@ -17,10 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ilkit.bench.dagger import BenchConfig, bc_row
-from ilkit.bench.suite import metaworld_view
-from ilkit.collect import collect
-from ilkit.eval.evaluate import evaluate_expert
+from ilkit.bench.dagger import BenchConfig, bc_row, expert_and_demos
 
 
 def main() -> None:
@@ -36,10 +33,7 @@ def main() -> None:
     start = time.time()
     for env in args.tasks.split(","):
         root = Path(tempfile.mkdtemp())
-        view, _ = metaworld_view(env, "full")
-        collect(env, root / "demos", max(demos), seed=args.seed, env_kwargs=view)
-        expert, _ = evaluate_expert(env, args.episodes, seed=1000, env_kwargs=view)
-        common = {"env": env, "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return}
+        common = expert_and_demos(env, cfg, root)
         for n in demos:
             row = bc_row(env, cfg, root, n, common)
             keep = ("env", "demos", "expert_labels", "success_rate", "mean_return", "expert_success_rate")

@@ -148,9 +148,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     """All rows for one env."""
     view, obs_dims = metaworld_view(env, cfg.metaworld_obs)
     kw = {**cfg.env_kwargs, **view}
-    ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
-    common = {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
-    collect(env, root / "demos", max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
+    common = expert_and_demos(env, cfg, root)
     rows = [bc_row(env, cfg, root, n, common) for n in cfg.bc_demos]
     init = root / "init"
     collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
@@ -167,6 +165,16 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              **{k: r[k] for k in PER_POINT if k in r}})
     return rows
+
+
+def expert_and_demos(env: str, cfg: BenchConfig, root: Path) -> dict[str, Any]:
+    """Evaluates the expert and collects BC's ``max(cfg.bc_demos)`` demos into ``root/demos`` (seeds
+    ``cfg.seed``, ``cfg.seed + 1``, ...); returns the fields every row of ``env`` shares."""
+    view, _ = metaworld_view(env, cfg.metaworld_obs)
+    kw = {**cfg.env_kwargs, **view}
+    ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
+    collect(env, root / "demos", max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
+    return {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
 
 
 def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any]) -> dict[str, Any]:
