@@ -42,7 +42,7 @@ def test_verdicts_compare_labels_to_reach_95_percent():
     rows = [row("bc", "uniform", n, s, d) for n, s, d in ((100, 0.5, 1), (200, 0.8, 2), (400, 0.96, 3))]  # BC needs 400 exactly
     rows += [row("dagger", "uniform", 100, 0.6), row("dagger", "uniform", 200, 0.97)]  # 200 <= 400/2: pass
     rows += [row("dagger", "balanced:0.5", 300, 0.99)]  # 300 > 200: fail
-    rows += [row("hg-dagger", s, 150, 0.5) for s in ("uniform", "balanced:0.5")]  # never: fail
+    rows += [row("hg-dagger", s, 250, 0.5) for s in ("uniform", "balanced:0.5")]  # never, and past the line at 200: fail
     rows += [{**row("hg-dagger", "uniform", 90, 1.0), "round": 0}]  # round 0 is BC on the starting demos: not credited
     assert labels_to_reach([r for r in rows if r["method"] == "bc"], True) == 400
     # a mean of three rates that is 0.95 exactly, though floating point makes it 0.9499999999999998
@@ -53,12 +53,12 @@ def test_verdicts_compare_labels_to_reach_95_percent():
     assert all(v["pass"] == (v["verdict"] == "PASS") for v in verdicts(rows))
     lines = {(v["method"], v["sampler"]): v["line"] for v in verdicts(rows)}
     assert "reaches 95% of expert success with 200 labels; BC needs 400" in lines[("dagger", "uniform")]
-    assert "never reaches 95% of expert success within 150 labels" in lines[("hg-dagger", "uniform")]
+    assert "never reaches 95% of expert success within 250 labels" in lines[("hg-dagger", "uniform")]
     # Without a success signal, every curve is measured on one scale: from the env's worst return to the expert's.
     ret = [{**r, "expert_success_rate": 0.0, "mean_return": r["success_rate"]} for r in rows]
     ret += [{**row("dagger", "uniform", 50, 0.0), "round": 1, "expert_success_rate": 0.0, "mean_return": -9.0}]
     got = {(v["method"], v["sampler"]): (v["verdict"], v["labels"]) for v in verdicts(ret)}
-    assert got[("dagger", "uniform")] == ("FAIL", 100) and got[("hg-dagger", "uniform")] == ("FAIL", 150)  # BC needs <= 100 here
+    assert got[("dagger", "uniform")] == ("FAIL", 100) and got[("hg-dagger", "uniform")] == ("FAIL", 250)  # BC needs <= 100 here
 
 
 def test_verdicts_say_whether_the_curve_stays_at_the_line_after_its_first_crossing():
@@ -84,8 +84,9 @@ def test_verdicts_read_bcs_grid_as_a_bracket():
 
     # BC misses at 2 demos (200 labels) and reaches at 5 (400): it needs 201-400, so 150 labels may or may not be half.
     v, first = got([row("bc", "uniform", 200, 0.8, 2), row("bc", "uniform", 400, 0.96, 5)])
+    # hg-dagger balanced never reaches it, but stops at 140 labels: past 100, under 200, so BC's grid could decide it.
     assert v == {("dagger", "uniform"): "UNDECIDED", ("dagger", "balanced:0.5"): "PASS",
-                 ("hg-dagger", "uniform"): "FAIL", ("hg-dagger", "balanced:0.5"): "FAIL"}
+                 ("hg-dagger", "uniform"): "FAIL", ("hg-dagger", "balanced:0.5"): "UNDECIDED"}
     assert (first["bc_labels"], first["bc_labels_lower"]) == (400, 200)
     assert "BC needs 201-400 (between 2 and 5 demos): UNDECIDED" in first["line"] and "--bc-demos" in first["line"]
     # Consecutive demo counts settle it: BC needs 400.
@@ -94,13 +95,34 @@ def test_verdicts_read_bcs_grid_as_a_bracket():
     # BC never reaches it within 400 labels: it needs more, so within 200 passes; beyond, the grid cannot tell.
     v, first = got([row("bc", "uniform", 200, 0.8, 4), row("bc", "uniform", 400, 0.9, 5)])
     assert v == {("dagger", "uniform"): "PASS", ("dagger", "balanced:0.5"): "PASS",
-                 ("hg-dagger", "uniform"): "UNDECIDED", ("hg-dagger", "balanced:0.5"): "FAIL"}
+                 ("hg-dagger", "uniform"): "UNDECIDED", ("hg-dagger", "balanced:0.5"): "UNDECIDED"}
     assert first["bc_labels"] is None and first["bc_labels_lower"] == 400
     # BC's smallest budget already reaches it: BC may need fewer, so nothing passes, and within half is undecided.
     v, first = got([row("bc", "uniform", 200, 0.96, 2), row("bc", "uniform", 400, 0.97, 5)])
     assert v[("dagger", "balanced:0.5")] == "UNDECIDED" and v[("dagger", "uniform")] == "FAIL"
     undecided = next(x for x in verdicts([row("bc", "uniform", 200, 0.96, 2)] + method) if x["verdict"] == "UNDECIDED")
     assert "at most 200 (its smallest budget" in first["line"] and "add smaller demo counts" in undecided["line"]
+
+
+def test_a_curve_that_never_reaches_the_line_fails_only_past_half_of_bcs_need():
+    bc = [row("bc", "uniform", 200, 0.8, 2), row("bc", "uniform", 1000, 0.96, 10)]  # BC needs 201-1,000: line 100-500
+    curves = [row("dagger", "uniform", 80, 0.5), row("dagger", "balanced:0.5", 300, 0.5),
+              row("hg-dagger", "uniform", 500, 0.5), row("hg-dagger", "balanced:0.5", 90, 0.97)]
+    got = {(v["method"], v["sampler"]): v for v in verdicts(bc + curves)}
+    short, inside, past = got[("dagger", "uniform")], got[("dagger", "balanced:0.5")], got[("hg-dagger", "uniform")]
+    assert (short["verdict"], short["refine"]) == ("UNDECIDED", False)  # under 100: only more rounds can tell
+    assert "the curve stops at 80 labels, under half of what BC may need: add --rounds)" in short["line"]
+    assert (inside["verdict"], inside["refine"]) == ("UNDECIDED", True)  # 300: a BC need of 600 or less would fail it
+    assert "add --rounds or demo counts between the two above to --bc-demos" in inside["line"]
+    assert (past["verdict"], past["refine"]) == ("FAIL", False)  # 500 labels, and BC needs at most 1,000
+    assert got[("hg-dagger", "balanced:0.5")]["verdict"] == "PASS"
+    # refine_bc bisects for the curve inside the bracket only: BC reaches it at 6 demos (600 labels), so 300 fails.
+    def train(_, n):
+        return {**row("bc", "uniform", 100 * n, 0.96 if n >= 5 else 0.8, n), "round": None}
+    runs = [[{**r, "round": None} for r in bc] + [{**curves[1], "round": 1}]]
+    assert refine_bc(runs, train) == [6] and verdicts(runs[0])[0]["verdict"] == "FAIL"
+    runs = [[{**r, "round": None} for r in bc] + [{**curves[0], "round": 1}]]
+    assert refine_bc(runs, train) == []
 
 
 def test_refine_bc_bisects_the_bracket_until_the_verdict_is_decided():

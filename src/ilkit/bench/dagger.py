@@ -13,6 +13,8 @@ success signal) with at most half the labels BC needs. BC's grid of demo counts 
 BC needs (between the last budget that misses and the first that reaches; beyond the largest budget
 L when none reaches), so a verdict is PASS only when the method is within half the bracket's lower
 end, FAIL when it needs more than half the upper end, and UNDECIDED in between (refine --bc-demos).
+A curve that never reaches the line FAILs only once its labels pass half the upper end: stopping
+short of it is UNDECIDED (add --rounds).
 A method's round 0 is BC on its starting demos, so it is credited only from round 1 on.
 """
 
@@ -94,7 +96,7 @@ class BenchConfig:
     metaworld_obs: str = "full"
     """What Meta-World policies read: ``full`` or ``relative`` (as in ``ilkit bench suite``)."""
     refine_bc: bool = True
-    """Bisect BC's grid (more demo counts between two of ``bc_demos``) while a verdict is UNDECIDED."""
+    """Bisect BC's grid (more demo counts between two of ``bc_demos``) while a BC point could decide an UNDECIDED verdict."""
 
     def __post_init__(self) -> None:
         counts = {"--repeats": self.repeats, "--train-seeds": self.train_seeds, "--init-demos": self.init_demos, "--per-round": self.per_round,
@@ -214,13 +216,14 @@ def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int, int], dict
 
     Each step trains BC at the middle demo count of the bracket around the mean curve's first
     crossing (``train(run_index, demos)`` -> row, once per run) and inserts the rows in demo order, so
-    every run keeps one grid. It stops when every verdict is decided, the bracket's ends are
+    every run keeps one grid. It stops when no undecided verdict could be decided by a BC point (its
+    ``refine``: a curve that stops short needs rounds, not BC points), the bracket's ends are
     consecutive demo counts, or BC never reaches the line (more demos than the grid's largest would
     be needed: not bisected). Returns the demo counts added."""
     added: list[int] = []
     for _ in range(max_rounds):
         mean = runs[0] if len(runs) == 1 else mean_rows(runs, list(range(len(runs))))
-        if not any(v["verdict"] == "UNDECIDED" for v in verdicts(mean)):
+        if not any(v["refine"] for v in verdicts(mean)):
             break
         hit, miss = bc_crossing([r for r in mean if r["method"] == "bc"], mean[0]["expert_success_rate"] > 0,
                                 min(r["mean_return"] for r in mean))
@@ -314,8 +317,10 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     BC's grid brackets its need (``bc_bracket``): a method passes when it reaches the line within half
     the bracket's lower end, whatever BC does between its grid points, and fails when it needs more than
-    half the upper end (or never gets there). In between the grid cannot tell: UNDECIDED, and the line
-    names the demo counts to add to ``--bc-demos``. ``pass`` is True only for PASS.
+    half the upper end. A curve that never reaches the line fails only once its labels pass half the
+    upper end; one that stops short of that ran out of rounds, not of labels. Otherwise UNDECIDED: the
+    line says whether more ``--bc-demos`` (``refine``: a BC point inside the bracket could decide it) or
+    more ``--rounds`` would. ``pass`` is True only for PASS.
     """
     out = []
     for env in dict.fromkeys(r["env"] for r in rows):
@@ -327,25 +332,37 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for method in dict.fromkeys(r["method"] for r in er if r["method"] != "bc"):
             for sampler in SAMPLERS:
                 curve = [r for r in er if r["method"] == method and r["sampler"] == sampler and r.get("round") != 0]
+                if not curve:  # not run with this sampler, or only its round 0
+                    continue
                 need = labels_to_reach(curve, use_success, lo)
-                if need is not None and need <= bc_lower / 2:
-                    verdict = "PASS"
-                elif need is None or (bc_need is not None and need > bc_need / 2):
-                    verdict = "FAIL"
-                else:
-                    verdict = "UNDECIDED"
-                hint = ""
-                if verdict == "UNDECIDED":
-                    hint = " (BC's grid is too coarse here: add " + (
-                        "demo counts between the two above" if bc_need is not None and bc_lower > 0 else
-                        "smaller demo counts" if bc_need is not None else "larger demo counts") + " to --bc-demos)"
+                last = max(r["expert_labels"] for r in curve)
+                verdict, refine, hint = judge(need, last, bc_need, bc_lower)
                 k, m = held(curve, need, use_success, lo)
                 stays = f" (and at {k} of {m} later points)" if m else ""
                 out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need,
-                            "bc_labels_lower": bc_lower, "verdict": verdict, "pass": verdict == "PASS",
+                            "bc_labels_lower": bc_lower, "verdict": verdict, "pass": verdict == "PASS", "refine": refine,
                             "later_points": m, "later_points_at_line": k,
                             "line": f"{env} {method} {sampler}: {reach_words(curve, need, use_success)}{stays}; {bc_txt}: {verdict}{hint}"})
     return out
+
+
+def judge(need: int | None, last: int, bc_need: int | None, bc_lower: int) -> tuple[str, bool, str]:
+    """(verdict, whether a BC point inside the bracket could decide it, hint) for a curve that first
+    reaches the line at ``need`` labels (None: not within its ``last``), against BC's bracket."""
+    if need is not None:
+        if need <= bc_lower / 2:
+            return "PASS", False, ""
+        if bc_need is not None and need > bc_need / 2:
+            return "FAIL", False, ""
+        return "UNDECIDED", True, " (BC's grid is too coarse here: add " + (
+            "demo counts between the two above" if bc_need is not None and bc_lower > 0 else
+            "smaller demo counts" if bc_need is not None else "larger demo counts") + " to --bc-demos)"
+    if bc_need is not None and last >= bc_need / 2:
+        return "FAIL", False, ""
+    refine = bc_need is not None and last > bc_lower / 2  # a BC need under 2 x last would make it a FAIL
+    grid = (" or demo counts between the two above to --bc-demos" if refine else
+            " or larger demo counts to --bc-demos" if bc_need is None and last > bc_lower / 2 else "")
+    return "UNDECIDED", refine, f" (the curve stops at {last} labels, under half of what BC may need: add --rounds{grid})"
 
 
 def reach_words(curve: list[dict], need: int | None, use_success: bool) -> str:
