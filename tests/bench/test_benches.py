@@ -116,6 +116,13 @@ def test_a_curve_that_never_reaches_the_line_fails_only_past_half_of_bcs_need():
     assert "add --rounds or demo counts between the two above to --bc-demos" in inside["line"]
     assert (past["verdict"], past["refine"]) == ("FAIL", False)  # 500 labels, and BC needs at most 1,000
     assert got[("hg-dagger", "balanced:0.5")]["verdict"] == "PASS"
+    # BC never reaches the line within 1,000 labels: a curve past 500 that never reached it can no longer pass,
+    # and fails only if BC, given more demos, turns out to need less than twice its labels.
+    never = [row("bc", "uniform", 200, 0.8, 2), row("bc", "uniform", 1000, 0.9, 10)]
+    got = {(v["method"], v["sampler"]): v for v in verdicts(never + curves[:3] + [row("hg-dagger", "balanced:0.5", 600, 0.5)])}
+    assert [got[k]["verdict"] for k in got] == ["UNDECIDED"] * 4 and not any(v["refine"] for v in got.values())
+    assert "it can no longer pass, and BC's need lies beyond its grid: add larger demo counts to --bc-demos)" in got[("hg-dagger", "balanced:0.5")]["line"]
+    assert "stops at 300 labels, under half of what BC may need: add --rounds)" in got[("dagger", "balanced:0.5")]["line"]
     # refine_bc bisects for the curve inside the bracket only: BC reaches it at 6 demos (600 labels), so 300 fails.
     def train(_, n):
         return {**row("bc", "uniform", 100 * n, 0.96 if n >= 5 else 0.8, n), "round": None}

@@ -359,9 +359,10 @@ def judge(need: int | None, last: int, bc_need: int | None, bc_lower: int) -> tu
             "smaller demo counts" if bc_need is not None else "larger demo counts") + " to --bc-demos)"
     if bc_need is not None and last >= bc_need / 2:
         return "FAIL", False, ""
+    if bc_need is None and last > bc_lower / 2:  # past any line this grid can draw: BC's need is beyond the grid
+        return "UNDECIDED", False, " (it can no longer pass, and BC's need lies beyond its grid: add larger demo counts to --bc-demos)"
     refine = bc_need is not None and last > bc_lower / 2  # a BC need under 2 x last would make it a FAIL
-    grid = (" or demo counts between the two above to --bc-demos" if refine else
-            " or larger demo counts to --bc-demos" if bc_need is None and last > bc_lower / 2 else "")
+    grid = " or demo counts between the two above to --bc-demos" if refine else ""
     return "UNDECIDED", refine, f" (the curve stops at {last} labels, under half of what BC may need: add --rounds{grid})"
 
 
