@@ -86,6 +86,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["dagger", "fork", "--out", "/tmp/never-made", "--gate", "auto", "--gate-window", "0"], "--gate-window must be >= 1"),
         (["bench", "dagger", "--envs", "fork", "--gate-window", "0"], "error: --gate-window 0"),
         (["bench", "dagger", "--envs", "fork", "--recover-steps", "0"], "error: --recover-steps 0"),
+        (["bench", "dagger", "--envs", "fork", "--samplers", "uniform,mixed"], "--sampler 'mixed': use uniform"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--obs-dims", "0,a"], "--obs-dims '0,a': 'a' is not"),
         (["train", "/nonexistent/x", "--out", "/nonexistent/r", "--lr", "nan"], "lr must be > 0, got nan"),
         (["eval", "--expert", "scripted", "--env", "fork", "--episodes", "1", "--plot", "/nonexistent/p.txt"], "use a file ending in .png"),

@@ -100,6 +100,19 @@ def test_bench_dagger_methods_rollout_cap_beta_retrain_risk_and_gate(tmp_path):
             BenchConfig(**bad)
 
 
+def test_bench_dagger_samplers_choose_the_curves(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.samplers = {"horizon": 10}, ("hg-dagger",), ("iwr", "weights:intervention=3")
+    rows, verdict, _ = run_bench(["track"], cfg, tmp_path)
+    assert {r["sampler"] for r in rows if r["method"] != "bc"} == {"iwr", "weights:intervention=3"}
+    assert [v["sampler"] for v in verdict] == ["iwr", "weights:intervention=3"]
+    saved = json.loads((tmp_path / "track" / "hg-dagger-weightsintervention3" / "dagger.json").read_text())
+    assert saved["sampler"] == "weights:intervention=3"
+    for bad in (("uniform", "uniform"), (), ("balanced:2",)):
+        with pytest.raises(IlkitError, match="sampler"):
+            BenchConfig(samplers=bad)
+
+
 def test_bench_dagger_chunk_and_executor_reach_every_policy(tmp_path):
     cfg = BenchConfig.quick()
     cfg.env_kwargs, cfg.methods, cfg.chunk, cfg.execute = {"horizon": 10}, ("hg-dagger",), 3, "receding:2"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from ilkit.data.samplers import make_sampler
+from ilkit.data.samplers import make_sampler, split_specs
 from ilkit.errors import IlkitError
 
 SOURCES = np.array(["expert"] * 900 + ["policy"] * 100)
@@ -47,6 +47,11 @@ def test_iwr_gives_interventions_half_the_mass():
 def test_source_weights_scale_sampling_probability():
     idx = draw("weights:policy=9")  # 100 * 9 vs 900 * 1: half and half
     assert abs(np.mean(SOURCES[idx] == "policy") - 0.5) < 0.02
+
+
+def test_a_list_of_specs_keeps_each_weights_table_whole():
+    assert split_specs("uniform, weights:expert=1,policy=3,iwr,balanced:0.5") == ["uniform", "weights:expert=1,policy=3", "iwr", "balanced:0.5"]
+    assert split_specs("policy=3,iwr") == ["policy=3", "iwr"]  # no weights: before it: left for make_sampler to reject
 
 
 @pytest.mark.parametrize("spec", ["balanced", "balanced:1.5", "weights:robot=2", "weights:policy=x", "mixed", "iwr:3"])

@@ -108,6 +108,7 @@ def bench_dagger(
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each DAgger / HG-DAgger learner rollout after N steps."),
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
+    samplers: str = typer.Option("uniform,balanced:0.5", "--samplers", help="Comma-separated samplers of every interactive method, one curve each (as ilkit dagger --sampler)."),
     beta: str = typer.Option("constant:0", "--beta", help="Plain DAgger's beta schedule (as in ilkit dagger)."),
     query: str = typer.Option("all", "--query", help="Plain DAgger's queries (as in ilkit dagger): all or ensemble:Q (needs --train-seeds >= 2)."),
     retrain: str = typer.Option("scratch", "--retrain", help="DAgger / HG-DAgger per round: scratch or finetune (as in ilkit dagger)."),
@@ -120,8 +121,9 @@ def bench_dagger(
     workdir: Optional[Path] = typer.Option(None, "--workdir", help="Keep the demos and every run here, a new or empty folder (default: a temporary one, removed at the end)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
-    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5."""
+    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5 by default."""
     from ilkit.bench.dagger import BenchConfig, run_bench, save_plot
+    from ilkit.data.samplers import split_specs
     from ilkit.eval.report import table
 
     check_plot_path(plot)
@@ -129,7 +131,7 @@ def bench_dagger(
         seed=seed, policy=policy, bc_demos=parse_list(bc_demos, int, "--bc-demos"), init_demos=init_demos, rounds=rounds, per_round=per_round,
         steps=steps, hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk,
         gate_window=gate_window, recover_steps=recover_steps, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
-        methods=parse_list(methods, str, "--methods"), beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
+        methods=parse_list(methods, str, "--methods"), samplers=split_specs(samplers), beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
         repeats=repeats, refine_bc=refine_bc)
     if quick:  # the smoke sizes, with every option given on the command line on top
         cfg = replace(BenchConfig.quick(seed), **{k: v for k, v in settings.items() if typed(ctx, k)})

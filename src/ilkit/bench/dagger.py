@@ -14,6 +14,7 @@ expert's success with at most half the labels BC needs.
 
 from __future__ import annotations
 
+import re
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -26,6 +27,7 @@ from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
+from ilkit.data.samplers import make_sampler
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
@@ -74,6 +76,8 @@ class BenchConfig:
     """Training steps of each fine-tuned round (None: ``steps``)."""
     methods: Sequence[str] = ("dagger", "hg-dagger")
     """Which interactive methods to run (BC always runs: the verdicts compare against it)."""
+    samplers: Sequence[str] = SAMPLERS
+    """Samplers of every interactive method, one curve each (``ilkit dagger --sampler``: uniform, balanced:P, iwr, ...)."""
     train_seeds: int = 1
     """Policies trained per point on the same data, from seeds s + 1000 j; the point is their mean
     (``ilkit dagger --train-seeds``). Costs training and evaluation, never expert labels."""
@@ -102,6 +106,10 @@ class BenchConfig:
             check_query(self.query, self.train_seeds, "none")
         check_retrain(self.retrain, self.finetune_steps)
         check_risk(self.risk)
+        if not self.samplers or len(set(self.samplers)) < len(self.samplers):
+            raise IlkitError(f"bench dagger: --samplers {','.join(self.samplers)}: name each sampler once")
+        for spec in self.samplers:
+            make_sampler(spec, ["expert", "policy"])  # a bad spec fails before any work
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
@@ -151,14 +159,14 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
     for method in cfg.methods:
         gate = METHODS[method]
-        for sampler in SAMPLERS:
+        for sampler in cfg.samplers:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, query=cfg.query if method == "dagger" else "all", retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
                                 eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
-            for r in DaggerRun(dcfg, root / f"{method}-{sampler.replace(':', '')}").run():
+            for r in DaggerRun(dcfg, root / f"{method}-{re.sub(r'[^A-Za-z0-9._-]', '', sampler)}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              **{k: r[k] for k in PER_POINT if k in r}})
     return rows
@@ -251,7 +259,8 @@ def save_plot(rows: list[dict[str, Any]], targets: list[dict[str, Any]], path: s
         key = "success_rate" if use_success else "mean_return"
         lo = min(r["mean_return"] for r in er)
         level = FRACTION * er[0]["expert_success_rate"] if use_success else lo + FRACTION * (er[0]["expert_mean_return"] - lo)
-        curves = [("bc", "uniform")] + [(m, s) for m in dict.fromkeys(r["method"] for r in er if r["method"] != "bc") for s in SAMPLERS]
+        samplers = dict.fromkeys(r["sampler"] for r in er if r["method"] != "bc")
+        curves = [("bc", "uniform")] + [(m, s) for m in dict.fromkeys(r["method"] for r in er if r["method"] != "bc") for s in samplers]
         for i, (method, sampler) in enumerate(curves):
             pts = sorted((r for r in er if r["method"] == method and r["sampler"] == sampler), key=lambda r: r["expert_labels"])
             if not pts:

@@ -67,6 +67,18 @@ class BalancedSampler:
         return torch.cat([a, b])
 
 
+def split_specs(text: str) -> list[str]:
+    """'uniform,weights:expert=1,policy=3,iwr' -> ['uniform', 'weights:expert=1,policy=3', 'iwr']: a list
+    of sampler specs, where a ``SOURCE=W`` piece belongs to the ``weights:`` spec before it."""
+    specs: list[str] = []
+    for piece in (p.strip() for p in text.split(",")):
+        if specs and "=" in piece and ":" not in piece and specs[-1].startswith("weights:"):
+            specs[-1] += "," + piece
+        elif piece:
+            specs.append(piece)
+    return specs
+
+
 def make_sampler(spec: str, sources: Sequence[str] | np.ndarray) -> WeightedSampler | BalancedSampler:
     """Builds the sampler named by ``spec`` over steps whose episode sources are ``sources`` (N,)."""
     src = np.asarray(sources)
