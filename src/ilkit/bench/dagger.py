@@ -106,7 +106,7 @@ class BenchConfig:
             check_query(self.query, self.train_seeds, "none")
         check_retrain(self.retrain, self.finetune_steps)
         check_risk(self.risk)
-        if not self.samplers or len(set(self.samplers)) < len(self.samplers):
+        if not self.samplers or len({folder_name(s) for s in self.samplers}) < len(self.samplers):
             raise IlkitError(f"bench dagger: --samplers {','.join(self.samplers)}: name each sampler once")
         for spec in self.samplers:
             make_sampler(spec, ["expert", "policy"])  # a bad spec fails before any work
@@ -132,6 +132,11 @@ class BenchConfig:
     def quick(cls, seed: int = 0) -> "BenchConfig":
         """A smoke-sized run (seconds), for tests; its numbers mean nothing."""
         return cls(bc_demos=(2, 4), init_demos=2, rounds=1, per_round=1, steps=20, hidden=16, depth=1, eval_episodes=2, seed=seed)
+
+
+def folder_name(sampler: str) -> str:
+    """A sampler spec as a run folder's suffix: ``balanced:0.5`` -> ``balanced0.5`` (punctuation dropped)."""
+    return re.sub(r"[^A-Za-z0-9._-]", "", sampler)
 
 
 def resolvable(name: str) -> bool:
@@ -166,7 +171,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
                                 eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
-            for r in DaggerRun(dcfg, root / f"{method}-{re.sub(r'[^A-Za-z0-9._-]', '', sampler)}").run():
+            for r in DaggerRun(dcfg, root / f"{method}-{folder_name(sampler)}").run():
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              **{k: r[k] for k in PER_POINT if k in r}})
     return rows
