@@ -50,6 +50,11 @@ def check_risk(risk: str) -> None:
         raise IlkitError(f"--risk {risk!r}: use {' or '.join(RISK_MODES)}")
 
 
+def check_sampler(spec: str) -> None:
+    """One-line error for a ``--sampler`` spec, before any work (shared by ilkit dagger and bench dagger)."""
+    make_sampler(spec, ["expert", "policy"])
+
+
 def beta_schedule(spec: str) -> Callable[[int], float]:
     """beta_i for round i >= 1: ``constant:B``, ``linear:R0`` (1 - i/R0, floored at 0), ``exponential:p`` (p^i)."""
     name, _, arg = spec.partition(":")
@@ -136,7 +141,7 @@ class DaggerConfig:
 
     def __post_init__(self) -> None:
         beta_schedule(self.beta)
-        make_sampler(self.sampler, ["expert", "policy"])  # a bad --sampler fails before any work
+        check_sampler(self.sampler)
         check_retrain(self.retrain, self.finetune_steps)
         if self.gate not in ("none", "auto", "human"):
             raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")

@@ -22,12 +22,11 @@ from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import DaggerRun, mean_evaluations
-from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query, check_retrain, check_risk
+from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query, check_retrain, check_risk, check_sampler
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
-from ilkit.data.samplers import make_sampler
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
@@ -109,7 +108,7 @@ class BenchConfig:
         if not self.samplers or len({folder_name(s) for s in self.samplers}) < len(self.samplers):
             raise IlkitError(f"bench dagger: --samplers {','.join(self.samplers)}: name each sampler once")
         for spec in self.samplers:
-            make_sampler(spec, ["expert", "policy"])  # a bad spec fails before any work
+            check_sampler(spec)
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")

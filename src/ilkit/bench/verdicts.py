@@ -156,7 +156,7 @@ def verdicts(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 out.append({"env": env, "method": method, "sampler": sampler, "labels": need, "bc_labels": bc_need,
                             "bc_labels_lower": bc_lower, "verdict": verdict, "pass": verdict == "PASS", "refine": refine,
                             "later_points": m, "later_points_at_line": k,
-                            "line": f"{env} {method} {sampler}: {reach_words(curve, need, use_success)}{stays}; {bc_txt}: {verdict}{hint}"})
+                            "line": f"{env} {method} {sampler}: {reach_words(need, last, use_success)}{stays}; {bc_txt}: {verdict}{hint}"})
     return out
 
 
@@ -180,12 +180,13 @@ def judge(need: int | None, last: int, bc_need: int | None, bc_lower: int) -> tu
     return "UNDECIDED", refine, f" (the curve stops at {last} labels, under half of what BC may need: add --rounds{grid})"
 
 
-def reach_words(curve: list[dict], need: int | None, use_success: bool) -> str:
-    """"reaches 95% of expert success with N labels", or "never reaches ... within M labels" for a verdict line."""
+def reach_words(need: int | None, last: int, use_success: bool) -> str:
+    """"reaches 95% of expert success with N labels", or "never reaches ... within M labels" (``last``,
+    the curve's most labels) for a verdict line."""
     what = f"{FRACTION:.0%} of expert {'success' if use_success else 'return'}"
     if need is not None:
         return f"reaches {what} with {need} labels"
-    return f"never reaches {what} within {max((r['expert_labels'] for r in curve), default=0)} labels"
+    return f"never reaches {what} within {last} labels"
 
 
 def with_seed_verdicts(mean: list[dict[str, Any]], per_seed: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
