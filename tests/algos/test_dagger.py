@@ -114,6 +114,12 @@ def test_record_rollout_with_a_query_mask_writes_only_the_queried_steps(tmp_path
     assert [(m.source, m.length) for m in corr.episodes] == [("policy", 2), ("policy", 1), ("policy", 2)]
     np.testing.assert_array_equal(np.concatenate([e.obs for e in corr.iter_episodes()]), obs[mask])
     assert roll.episodes[0].tags["corrections"] == [0, 1, 2] and len(roll.load_episode(0)) == T
+    # With a beta mixture, a step where the expert acted is a label whether queried or not.
+    acted = np.array([0, 0, 1, 0, 0, 0, 1, 0, 0], bool)
+    res.extras["expert_acted"], res.index = acted, 1
+    st = record_rollout(res, corr, roll, round_index=1, gated=False, pre_steps=2, interface="scripted", tau=0.3, discrete=False,
+                        label_mask=mask)
+    assert st["labels"] == 7 and st["query_segments"] == [[0, 3], [4, 5], [6, 9]] and st["expert_steps"] == 2
 
 
 def test_ensemble_queries_label_only_where_the_last_rounds_policies_disagree(tmp_path):

@@ -53,13 +53,15 @@ def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_in
     """Writes one rollout's corrections, then its rollouts line (the commit point); returns its stats.
 
     Gated: the expert-driven segments. Otherwise every step, or with ``label_mask`` (T,) only the
-    queried steps, as runs of consecutive steps (their [start, end) pairs in the tags: ``query_segments``)."""
+    queried steps and those where the expert acted (a beta mixture's expert steps: the expert gave
+    that action, so it is a label), as runs of consecutive steps (their [start, end) pairs in the
+    tags: ``query_segments``)."""
     ea, la, acted = res.extras["expert_action"], res.extras["learner_action"], res.extras["expert_acted"].astype(bool)
     T = res.length
     if gated:
         segments = intervention_segments(acted)
     else:
-        segments = [(0, T)] if label_mask is None else intervention_segments(np.asarray(label_mask, dtype=bool).reshape(T))
+        segments = [(0, T)] if label_mask is None else intervention_segments(np.asarray(label_mask, dtype=bool).reshape(T) | acted)
     base = {"round": round_index, "rollout_seed": res.seed}
     indices = []
     for k, (s, e) in enumerate(segments):

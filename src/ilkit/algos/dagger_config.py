@@ -93,7 +93,8 @@ class DaggerConfig:
     """Which visited states of a DAgger rollout the expert labels: ``all``, or ``ensemble:Q``, only those where
     the previous round's ``train_seeds`` policies (deterministic) disagree by more than Q (EnsembleDAgger-style
     queries; discrete actions: the fraction of them whose choice differs from their vote). Only queried
-    states count as labels and are trained on; the expert still watches every step for the logs."""
+    states, and with a beta mixture the steps where the expert acted, count as labels and are trained on;
+    the expert still watches every step for the logs."""
     retrain: str = "scratch"
     """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
     normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""
