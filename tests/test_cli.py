@@ -77,6 +77,8 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "dagger", "--envs", "fork", "--methods", "dagger,bc"], "--methods dagger,bc: choose from dagger, hg-dagger"),
         (["bench", "dagger", "--envs", "fork", "--rollout-steps", "0"], "--rollout-steps 0"),
         (["bench", "dagger", "--envs", "fork", "--workdir", str(Path(__file__).parent)], "is not a new or empty folder"),
+        (["bench", "dagger", "--envs", "fork", "--resume"], "--resume needs --workdir DIR"),
+        (["bench", "dagger", "--envs", "fork", "--resume", "--workdir", str(Path(__file__).parent)], "holds no bench.json"),
         (["bench", "dagger", "--envs", "fork", "--beta", "linear:0"], "--beta 'linear:0'"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--rollout-steps", "0"], "--rollout-steps must be >= 1"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--train-seeds", "0"], "--train-seeds must be >= 1"),

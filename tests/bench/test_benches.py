@@ -61,6 +61,34 @@ def test_bench_dagger_keeps_its_runs_in_a_workdir_and_a_kept_run_resumes(tmp_pat
         run_bench(["track"], cfg, tmp_path / "w")  # its demos would be appended to
 
 
+def test_bench_dagger_resume_reuses_the_workdir_and_extends_its_runs(tmp_path, monkeypatch):
+    import ilkit.bench.dagger as bench
+
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.samplers, cfg.refine_bc, cfg.bc_demos = {"horizon": 10}, ("hg-dagger",), ("uniform",), False, (2,)
+    w = tmp_path / "w"
+    first, _, _ = run_bench(["track"], cfg, w)
+    with pytest.raises(IlkitError, match=r"bench.json has steps = 20, this run --steps 21 \(only --rounds, --bc-demos"):
+        run_bench(["track"], replace(cfg, steps=21), w, resume=True)
+    kept = w / "track" / "hg-dagger-uniform" / "round_000" / "model.safetensors"
+    stamp = kept.stat().st_mtime_ns
+    fits = []
+    real = bench.train_on_dataset
+    monkeypatch.setattr(bench, "train_on_dataset", lambda ds, *a, episodes, **k: fits.append(len(episodes)) or real(ds, *a, episodes=episodes, **k))
+    more = replace(cfg, rounds=cfg.rounds + 1, bc_demos=(2, 4))
+    rows, _, _ = run_bench(["track"], more, w, resume=True)
+    assert fits == [4], "only the new BC point is trained"
+    assert [m.seed for m in Dataset(w / "track" / "demos").episodes] == [0, 1, 2, 3]  # as one collection of 4 would be
+    assert len(Dataset(w / "track" / "init").episodes) == cfg.init_demos
+    hg = [r for r in rows if r["method"] == "hg-dagger"]
+    assert [r["round"] for r in hg] == list(range(cfg.rounds + 2))
+    assert hg[: cfg.rounds + 1] == [r for r in first if r["method"] == "hg-dagger"] and kept.stat().st_mtime_ns == stamp
+    assert [r for r in rows if r["method"] == "bc"][0] == [r for r in first if r["method"] == "bc"][0]
+    again, _, _ = run_bench(["track"], cfg, w, resume=True)  # fewer rounds than the kept run: cut, nothing trained
+    assert again == first and fits == [4]
+    assert json.loads((w / "bench.json").read_text())["rounds"] == cfg.rounds
+
+
 def test_bench_dagger_refines_bc_on_each_seeds_own_demos(tmp_path, monkeypatch):
     import ilkit.bench.dagger as bench
 

@@ -119,6 +119,7 @@ def bench_dagger(
     refine_bc: bool = typer.Option(True, "--refine-bc/--no-refine-bc", help="Bisect BC's demo counts while a BC point could decide an UNDECIDED verdict."),
     plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
     workdir: Optional[Path] = typer.Option(None, "--workdir", help="Keep the demos and every run here, a new or empty folder (default: a temporary one, removed at the end)."),
+    resume: bool = typer.Option(False, "--resume", help="With --workdir: reuse an earlier bench's demos, BC points and runs there, extending each run to --rounds (only --rounds, --bc-demos, --methods, --samplers, --refine-bc may differ)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5 by default."""
@@ -137,7 +138,7 @@ def bench_dagger(
         cfg = replace(BenchConfig.quick(seed), **{k: v for k, v in settings.items() if typed(ctx, k)})
     else:
         cfg = BenchConfig(**settings)
-    rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg, workdir)
+    rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg, workdir, resume=resume)
     save_plot(rows, verdicts, plot)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]

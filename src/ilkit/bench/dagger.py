@@ -10,13 +10,20 @@ from different seeds; in DAgger the first of them drives the next round's rollou
 
 Each env's curves are judged against BC's (``ilkit.bench.verdicts``): the target is 95% of the
 expert's success with at most half the labels BC needs.
+
+A kept ``workdir`` holds ``bench.json`` (the config), per env (per seed with repeats) ``demos/``,
+``init/``, ``bc_rows.jsonl`` (each BC point as it is measured) and one DAgger run per curve. With
+``resume`` the bench reuses them: it collects only the demos it lacks, trains only the BC points it
+lacks, and extends each run to ``rounds`` (``RESUMABLE`` names the settings that may change).
 """
 
 from __future__ import annotations
 
+import json
+import os
 import re
 import tempfile
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -34,6 +41,8 @@ from ilkit.execute.executors import make_executor
 
 SAMPLERS = ("uniform", "balanced:0.5")
 METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
+RESUMABLE = ("rounds", "bc_demos", "methods", "samplers", "refine_bc")
+"""BenchConfig fields a ``resume`` may change: each adds rows or rounds and leaves the measured ones as they are."""
 REPEAT_STRIDE = 1_000_000
 """Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
 ..., rollouts from s + 100000 + ...), so repeats are spaced apart to be independent."""
@@ -160,7 +169,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     common = expert_and_demos(env, cfg, root)
     rows = [bc_row(env, cfg, root, n, common) for n in cfg.bc_demos]
     init = root / "init"
-    collect(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
+    ensure_demos(env, init, cfg.init_demos, cfg.seed, kw)
     for method in cfg.methods:
         gate = METHODS[method]
         for sampler in cfg.samplers:
@@ -170,7 +179,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
                                 eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
-            for r in DaggerRun(dcfg, root / f"{method}-{folder_name(sampler)}").run():
+            for r in interactive_rows(dcfg, root / f"{method}-{folder_name(sampler)}"):
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              **{k: r[k] for k in PER_POINT if k in r}})
     return rows
@@ -181,12 +190,27 @@ def expert_and_demos(env: str, cfg: BenchConfig, root: Path) -> dict[str, Any]:
     ``cfg.seed``, ``cfg.seed + 1``, ...); returns the fields every row of ``env`` shares."""
     kw, _ = env_view(env, cfg)
     ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
-    collect(env, root / "demos", max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
+    ensure_demos(env, root / "demos", max(cfg.bc_demos), cfg.seed, kw)
     return {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
 
 
+def ensure_demos(env: str, path: Path, n: int, seed: int, kw: dict[str, Any]) -> None:
+    """Collects expert demos into ``path`` (seeds ``seed``, ``seed + 1``, ...) until it holds ``n``.
+
+    A resumed bench's dataset continues from the seed after its last episode, which gives the episodes
+    one collection of ``n`` would have (``collect`` keeps the successful episodes in seed order)."""
+    have = Dataset(path).episodes if path.is_dir() else []
+    if len(have) < n:
+        collect(env, path, n - len(have), seed=seed if not have else int(have[-1].seed) + 1, env_kwargs=kw)
+
+
 def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any]) -> dict[str, Any]:
-    """BC trained on the first ``n`` demos of ``root/demos`` (``cfg.train_seeds`` policies), evaluated."""
+    """BC trained on the first ``n`` demos of ``root/demos`` (``cfg.train_seeds`` policies), evaluated; the
+    row is appended to ``root/bc_rows.jsonl``, and a row for ``n`` already there is returned as it is."""
+    cache = root / "bc_rows.jsonl"
+    for row in read_jsonl(cache):
+        if row.get("demos") == n:
+            return row
     kw, obs_dims = env_view(env, cfg)
     ds = Dataset(root / "demos")
     evs = []
@@ -197,8 +221,42 @@ def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any
         rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
         evs.append({"success_rate": rep.success_rate, "mean_return": rep.mean_return})
     ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
-    return {**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
-            "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev}
+    row = {**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
+           "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev}
+    torn = cache.is_file() and cache.stat().st_size > 0 and not cache.read_bytes().endswith(b"\n")
+    with cache.open("a") as f:
+        f.write(("\n" if torn else "") + json.dumps(row) + "\n")
+    return row
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The JSON objects of a ``.jsonl`` file (none if missing); a truncated last line (a kill while appending) is skipped."""
+    rows = []
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+    return rows
+
+
+def interactive_rows(dcfg: DaggerConfig, out: Path) -> list[dict[str, Any]]:
+    """Round rows 0..``dcfg.rounds`` of the DAgger run in ``out``: a new run, or a kept one (a resumed
+    bench's) continued, or cut at ``dcfg.rounds`` if it went further; a kept run must have ``dcfg``'s settings."""
+    if not (out / "dagger.json").is_file():
+        return DaggerRun(dcfg, out).run()
+    run = DaggerRun.resume(out)
+    for k, want in asdict(dcfg).items():
+        have = getattr(run.cfg, k)
+        same = Path(have).resolve() == Path(want).resolve() if k == "data" and have and want else have == want
+        if k != "rounds" and not same:
+            raise IlkitError(f"bench dagger --resume: the kept run {out} has {k} = {have!r}, this bench asks {want!r}")
+    done = run.finished_rounds()
+    if len(done) > dcfg.rounds:
+        return done[: dcfg.rounds + 1]
+    run.cfg.rounds = dcfg.rounds
+    return run.run()
 
 
 def run_repeats(env: str, cfg: BenchConfig, root: Path) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
@@ -216,12 +274,22 @@ def run_repeats(env: str, cfg: BenchConfig, root: Path) -> tuple[list[dict[str, 
     return mean_rows(runs, seeds), runs
 
 
-def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None) -> tuple[list[dict], list[dict], list[str]]:
+def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None,
+              resume: bool = False) -> tuple[list[dict], list[dict], list[str]]:
     """Rows, verdicts, and the env names skipped because they do not resolve here. In ``workdir`` (a new or
     empty folder) the demos and runs are kept, and ``ilkit dagger --resume DIR --rounds N`` continues a run,
-    e.g. DIR = WORKDIR/metaworld_reach-v3/hg-dagger-balanced0.5 (with repeats, WORKDIR/ENV/seedS/...)."""
-    if workdir is not None and Path(workdir).exists() and (not Path(workdir).is_dir() or any(Path(workdir).iterdir())):
-        raise IlkitError(f"bench dagger: --workdir {workdir} is not a new or empty folder (its demos would be appended to)")
+    e.g. DIR = WORKDIR/metaworld_reach-v3/hg-dagger-balanced0.5 (with repeats, WORKDIR/ENV/seedS/...).
+    With ``resume`` the workdir is an earlier bench's, and what it holds is reused (see the module doc)."""
+    if resume:
+        check_resumable(cfg, workdir)
+    elif workdir is not None and Path(workdir).exists() and (not Path(workdir).is_dir() or any(Path(workdir).iterdir())):
+        raise IlkitError(f"bench dagger: --workdir {workdir} is not a new or empty folder (its demos would be appended to; "
+                         "--resume reuses an earlier bench's)")
+    if workdir is not None:
+        Path(workdir).mkdir(parents=True, exist_ok=True)
+        tmp_json = Path(workdir) / "bench.json.tmp"
+        tmp_json.write_text(json.dumps(config_json(cfg), indent=2) + "\n")
+        os.replace(tmp_json, Path(workdir) / "bench.json")
     use = [e for e in envs if resolvable(e)]
     skipped = [e for e in envs if e not in use]
     if not use:
@@ -237,6 +305,31 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
     if tmp is not None:
         tmp.cleanup()
     return rows, targets, skipped
+
+
+def config_json(cfg: BenchConfig) -> dict[str, Any]:
+    """``cfg`` as the JSON object saved in WORKDIR/bench.json (sequences as lists)."""
+    return json.loads(json.dumps(asdict(cfg)))
+
+
+def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> None:
+    """One-line errors unless ``workdir`` holds an earlier bench whose settings differ from ``cfg`` only in ``RESUMABLE``."""
+    if workdir is None:
+        raise IlkitError("bench dagger: --resume needs --workdir DIR, the earlier bench's")
+    path = Path(workdir) / "bench.json"
+    if not path.is_file():
+        raise IlkitError(f"bench dagger --resume: {workdir} holds no bench.json (not a bench dagger workdir)")
+    try:
+        saved = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise IlkitError(f"bench dagger --resume: {path} is not valid JSON ({e})") from None
+    if not isinstance(saved, dict):
+        raise IlkitError(f"bench dagger --resume: {path} must hold a JSON object")
+    for k, want in config_json(cfg).items():
+        if k not in RESUMABLE and saved.get(k) != want:
+            flag = "--" + k.replace("_", "-")
+            raise IlkitError(f"bench dagger --resume: {path} has {k} = {saved.get(k)!r}, this run {flag} {want!r} "
+                             f"(only {', '.join('--' + r.replace('_', '-') for r in RESUMABLE)} may change)")
 
 
 def each_figure(row: dict[str, Any], key: str) -> list[tuple[int, float]]:
