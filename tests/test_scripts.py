@@ -33,3 +33,20 @@ def test_trace_failures_reports_gaps_and_gate_onsets(fork_dataset, tmp_path, mon
     out = capsys.readouterr().out.splitlines()
     assert [line.split(":")[0] for line in out] == ["lost seed 0", "lost seed 1", "window  1, lost episodes  2", "window  5, lost episodes  2"]
     assert f"{np.mean(gaps > 1):.2f} of steps" in out[0]
+
+
+def test_probe_run_disagreement_scores_a_runs_rollout_states(tmp_path, monkeypatch, capsys):
+    from ilkit.algos.dagger import DaggerConfig, DaggerRun
+
+    script = load_script("probe_run_disagreement")
+    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, train_seeds=2, steps=20, batch_size=32, hidden=16,
+                       depth=1, eval_episodes=2, num_envs=4, env_kwargs={"horizon": 15})
+    rows = DaggerRun(cfg, tmp_path / "run").run()
+    s = script.score(tmp_path / "run", 0, 0.3, [0.0, 1e9])
+    assert s["states"] == rows[1]["rollout_steps"] == 30
+    assert s["asks"] == {0.0: 1.0, 1e9: 0.0} and s["covers"][1e9] == 0.0  # two fresh fits disagree somewhere at every state
+    assert s["wrong"] == rows[1]["rollout_disagreement"]  # the run's own count of steps where the learner was off by tau
+    monkeypatch.setattr(sys, "argv", ["probe_run_disagreement", str(tmp_path / "run"), "--rounds", "0", "--thresholds", "0.0"])
+    script.main()
+    assert s["covers"][0.0] == (1.0 if s["wrong"] > 0 else 0.0)  # asking everywhere covers every mistake
+    assert capsys.readouterr().out.splitlines()[1] == f"  Q=0.0: asks 1.00, covers {s['covers'][0.0]:.2f} of mistakes"
