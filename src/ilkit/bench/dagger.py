@@ -200,6 +200,8 @@ def ensure_demos(env: str, path: Path, n: int, seed: int, kw: dict[str, Any]) ->
     A resumed bench's dataset continues from the seed after its last episode, which gives the episodes
     one collection of ``n`` would have (``collect`` keeps the successful episodes in seed order)."""
     have = Dataset(path).episodes if path.is_dir() else []
+    if have and have[-1].seed is None:
+        raise IlkitError(f"bench dagger --resume: {path} episode {have[-1].index} has no seed (not collected by the bench)")
     if len(have) < n:
         collect(env, path, n - len(have), seed=seed if not have else int(have[-1].seed) + 1, env_kwargs=kw)
 
