@@ -39,6 +39,7 @@ from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_sche
 from ilkit.collect.gates import AutoGate, action_deviations, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
+from ilkit.data.jsonl import append_jsonl, read_jsonl
 from ilkit.data.schema import ACTION, OBS, DatasetInfo
 from ilkit.data.samplers import make_sampler
 from ilkit.data.windows import Windows
@@ -116,25 +117,11 @@ class DaggerRun:
     # ---- bookkeeping ----
     def finished_rounds(self) -> list[dict[str, Any]]:
         """Rows of rounds.jsonl; a truncated last line (a kill while appending) is ignored."""
-        path = self.root / "rounds.jsonl"
-        rows = []
-        if path.is_file():
-            for line in path.read_text().splitlines():
-                try:
-                    rows.append(json.loads(line))
-                except json.JSONDecodeError:
-                    break
+        rows = read_jsonl(self.root / "rounds.jsonl")
         return [r for i, r in enumerate(rows) if r.get("round") == i]
 
     def _commit_round(self, row: dict[str, Any]) -> None:
-        path = self.root / "rounds.jsonl"
-        good = "".join(json.dumps(r) + "\n" for r in self.finished_rounds())
-        if path.is_file() and path.read_text() != good:  # drop a torn tail before appending
-            path.write_text(good)
-        with open(path, "a") as f:
-            f.write(json.dumps(row) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        append_jsonl(self.root / "rounds.jsonl", row, self.finished_rounds())
         rows = self.finished_rounds()
         keys = list(rows[0])
         with open(self.root / "rounds.csv", "w", newline="") as f:

@@ -34,6 +34,7 @@ from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
+from ilkit.data.jsonl import append_jsonl, read_jsonl
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
@@ -225,22 +226,8 @@ def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any
     ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
     row = {**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
            "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev}
-    torn = cache.is_file() and cache.stat().st_size > 0 and not cache.read_bytes().endswith(b"\n")
-    with cache.open("a") as f:
-        f.write(("\n" if torn else "") + json.dumps(row) + "\n")
+    append_jsonl(cache, row, read_jsonl(cache))
     return row
-
-
-def read_jsonl(path: Path) -> list[dict[str, Any]]:
-    """The JSON objects of a ``.jsonl`` file (none if missing); a truncated last line (a kill while appending) is skipped."""
-    rows = []
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
-                continue
-    return rows
 
 
 def interactive_rows(dcfg: DaggerConfig, out: Path) -> list[dict[str, Any]]:

@@ -1,0 +1,34 @@
+"""Append-only ``.jsonl`` logs that survive a kill: DAgger's rounds.jsonl, the bench's bc_rows.jsonl.
+
+A kill while appending can tear only the last line, so a reader keeps the lines up to the first one
+that does not parse, and a writer drops such a tail before it appends."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The objects of ``path``'s lines up to the first that does not parse (none if the file is missing)."""
+    rows: list[dict[str, Any]] = []
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return rows
+
+
+def append_jsonl(path: Path, row: dict[str, Any], keep: list[dict[str, Any]]) -> None:
+    """Rewrites ``path`` as the rows ``keep`` if it holds anything else (a torn tail), then appends ``row`` (fsynced)."""
+    good = "".join(json.dumps(r) + "\n" for r in keep)
+    if path.is_file() and path.read_text() != good:
+        path.write_text(good)
+    with open(path, "a") as f:
+        f.write(json.dumps(row) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
