@@ -1,6 +1,6 @@
 import json
 
-from ilkit.data.jsonl import append_jsonl, read_jsonl
+from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
 
 
 def test_a_torn_last_line_is_dropped_on_read_and_before_the_next_append(tmp_path):
@@ -13,3 +13,10 @@ def test_a_torn_last_line_is_dropped_on_read_and_before_the_next_append(tmp_path
     assert read_jsonl(path) == [{"a": 1}, {"a": 2}]
     append_jsonl(path, {"a": 4}, read_jsonl(path))
     assert [json.loads(line) for line in path.read_text().splitlines()] == [{"a": 1}, {"a": 2}, {"a": 4}]
+
+
+def test_write_json_replaces_the_file_whole_and_leaves_no_temporary(tmp_path):
+    path = tmp_path / "bench.json"
+    write_json(path, {"rounds": 1})
+    write_json(path, {"rounds": 2, "seeds": [0, 1]})
+    assert json.loads(path.read_text()) == {"rounds": 2, "seeds": [0, 1]} and [p.name for p in tmp_path.iterdir()] == ["bench.json"]

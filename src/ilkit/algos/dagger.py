@@ -23,8 +23,6 @@ skipped, and corrections that no committed rollout lists are ignored, so no epis
 from __future__ import annotations
 
 import csv
-import json
-import os
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Callable
@@ -39,7 +37,7 @@ from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_sche
 from ilkit.collect.gates import AutoGate, action_deviations, make_gate
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
-from ilkit.data.jsonl import append_jsonl, read_jsonl
+from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
 from ilkit.data.schema import ACTION, OBS, DatasetInfo
 from ilkit.data.samplers import make_sampler
 from ilkit.data.windows import Windows
@@ -249,9 +247,7 @@ class DaggerRun:
         self.root.mkdir(parents=True, exist_ok=True)
         saved = self.root / "dagger.json"
         if not saved.is_file():
-            tmp = saved.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(asdict(cfg), indent=2) + "\n")
-            os.replace(tmp, saved)
+            write_json(saved, asdict(cfg))
         demos = self.demos()
         corr, roll = buffers(self.root, self.info)
         rows = self.finished_rounds()

@@ -20,7 +20,6 @@ lacks, and extends each run to ``rounds`` (``RESUMABLE`` names the settings that
 from __future__ import annotations
 
 import json
-import os
 import re
 import tempfile
 from dataclasses import asdict, dataclass, field, replace
@@ -34,7 +33,7 @@ from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
-from ilkit.data.jsonl import append_jsonl, read_jsonl
+from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
@@ -211,7 +210,8 @@ def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any
     """BC trained on the first ``n`` demos of ``root/demos`` (``cfg.train_seeds`` policies), evaluated; the
     row is appended to ``root/bc_rows.jsonl``, and a row for ``n`` already there is returned as it is."""
     cache = root / "bc_rows.jsonl"
-    for row in read_jsonl(cache):
+    measured = read_jsonl(cache)
+    for row in measured:
         if row.get("demos") == n:
             return row
     kw, obs_dims = env_view(env, cfg)
@@ -226,7 +226,7 @@ def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any
     ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
     row = {**common, "method": "bc", "sampler": "uniform", "round": None, "demos": n,
            "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev}
-    append_jsonl(cache, row, read_jsonl(cache))
+    append_jsonl(cache, row, measured)
     return row
 
 
@@ -276,9 +276,7 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
                          "--resume reuses an earlier bench's)")
     if workdir is not None:
         Path(workdir).mkdir(parents=True, exist_ok=True)
-        tmp_json = Path(workdir) / "bench.json.tmp"
-        tmp_json.write_text(json.dumps(config_json(cfg), indent=2) + "\n")
-        os.replace(tmp_json, Path(workdir) / "bench.json")
+        write_json(Path(workdir) / "bench.json", config_json(cfg))
     use = [e for e in envs if resolvable(e)]
     skipped = [e for e in envs if e not in use]
     if not use:

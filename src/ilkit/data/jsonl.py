@@ -1,7 +1,9 @@
-"""Append-only ``.jsonl`` logs that survive a kill: DAgger's rounds.jsonl, the bench's bc_rows.jsonl.
+"""JSON files that survive a kill: append-only ``.jsonl`` logs (DAgger's rounds.jsonl, the bench's
+bc_rows.jsonl) and settings files written whole (dagger.json, bench.json).
 
 A kill while appending can tear only the last line, so a reader keeps the lines up to the first one
-that does not parse, and a writer drops such a tail before it appends."""
+that does not parse, and a writer drops such a tail before it appends. A settings file is written
+beside its place and renamed over it, so it is the old file or the new one, never half of one."""
 
 from __future__ import annotations
 
@@ -32,3 +34,10 @@ def append_jsonl(path: Path, row: dict[str, Any], keep: list[dict[str, Any]]) ->
         f.write(json.dumps(row) + "\n")
         f.flush()
         os.fsync(f.fileno())
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Writes ``obj`` as indented JSON to ``path`` through a temporary file renamed over it."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
