@@ -50,3 +50,28 @@ def test_probe_run_disagreement_scores_a_runs_rollout_states(tmp_path, monkeypat
     script.main()
     assert s["covers"][0.0] == (1.0 if s["wrong"] > 0 else 0.0)  # asking everywhere covers every mistake
     assert capsys.readouterr().out.splitlines()[1] == f"  Q=0.0: asks 1.00, covers {s['covers'][0.0]:.2f} of mistakes"
+
+
+def test_probe_retrain_steps_reproduces_a_round_and_leaves_the_run_alone(tmp_path, monkeypatch, capsys):
+    import pytest
+
+    from ilkit.algos.dagger import DaggerConfig, DaggerRun
+
+    script = load_script("probe_retrain_steps")
+    cfg = DaggerConfig(env="track", gate="auto", demos=2, rounds=1, episodes_per_round=2, train_seeds=2, steps=20, batch_size=32,
+                       hidden=16, depth=1, eval_episodes=3, num_envs=4, env_kwargs={"horizon": 15})
+    rows = DaggerRun(cfg, tmp_path / "run").run()
+    weights = (tmp_path / "run" / "round_001" / "model.safetensors").read_bytes()
+    same = script.retrain(tmp_path / "run", 1, 20, tmp_path / "out")  # the run's own steps: the run's own row
+    assert same["success_rates"] == rows[1]["success_rates"] and same["expert_labels"] == rows[1]["expert_labels"]
+    assert same["mean_return"] == pytest.approx(rows[1]["mean_return"])  # same weights, to the digit
+    assert (tmp_path / "out" / "round_001_steps_20" / "round_001" / "train_seed_1").is_dir()
+    longer = script.retrain(tmp_path / "run", 0, 60, tmp_path / "out")
+    assert longer["expert_labels"] == rows[0]["expert_labels"] and len(longer["success_rates"]) == 2
+    assert (tmp_path / "run" / "round_001" / "model.safetensors").read_bytes() == weights
+    assert len(DaggerRun.resume(tmp_path / "run").finished_rounds()) == 2
+    with pytest.raises(SystemExit, match="round 2 is not a finished round"):
+        script.retrain(tmp_path / "run", 2, 20, tmp_path / "out")
+    monkeypatch.setattr(sys, "argv", ["probe_retrain_steps", str(tmp_path / "run"), "--steps", "20", "--out", str(tmp_path / "run")])
+    with pytest.raises(SystemExit, match="must not be the run directory"):
+        script.main()
