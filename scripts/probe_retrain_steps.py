@@ -4,8 +4,9 @@ For each round k given, rebuilds the data round k trained on (the demos and the 
 rounds <= k, through ``DaggerRun.training_steps``), trains the run's ``train_seeds`` policies on it
 from scratch with ``--steps`` steps (the run's own seeds, sampler and network), and evaluates them as
 the run does (``DaggerRun.evaluate``: its eval seeds and episodes). With ``--steps`` equal to the
-run's, this reproduces the run's own row. The run directory is only read; the policies go to
-OUT/round_K_steps_S, and one JSON line per point is printed. Usage::
+run's, this reproduces the run's own row (for a run that retrains from scratch, the default). The
+run directory is only read; the policies go to OUT/round_K_steps_S, and one JSON line per point is
+printed. Usage::
 
     OMP_NUM_THREADS=1 python scripts/probe_retrain_steps.py RUNDIR --rounds 16,23,32 --steps 4500 --out DIR
 """

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ilkit.algos import TrainConfig, train_on_dataset
 
@@ -52,9 +53,7 @@ def test_probe_run_disagreement_scores_a_runs_rollout_states(tmp_path, monkeypat
     assert capsys.readouterr().out.splitlines()[1] == f"  Q=0.0: asks 1.00, covers {s['covers'][0.0]:.2f} of mistakes"
 
 
-def test_probe_retrain_steps_reproduces_a_round_and_leaves_the_run_alone(tmp_path, monkeypatch, capsys):
-    import pytest
-
+def test_probe_retrain_steps_reproduces_a_round_and_leaves_the_run_alone(tmp_path, monkeypatch):
     from ilkit.algos.dagger import DaggerConfig, DaggerRun
 
     script = load_script("probe_retrain_steps")
