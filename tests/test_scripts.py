@@ -36,13 +36,18 @@ def test_trace_failures_reports_gaps_and_gate_onsets(fork_dataset, tmp_path, mon
     assert f"{np.mean(gaps > 1):.2f} of steps" in out[0]
 
 
-def test_probe_run_disagreement_scores_a_runs_rollout_states(tmp_path, monkeypatch, capsys):
+def small_run(root: Path, **kw):
+    """Rows of a finished 1-round DAgger run on a short track, two training seeds per round."""
     from ilkit.algos.dagger import DaggerConfig, DaggerRun
 
-    script = load_script("probe_run_disagreement")
     cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, train_seeds=2, steps=20, batch_size=32, hidden=16,
-                       depth=1, eval_episodes=2, num_envs=4, env_kwargs={"horizon": 15})
-    rows = DaggerRun(cfg, tmp_path / "run").run()
+                       depth=1, num_envs=4, env_kwargs={"horizon": 15}, **kw)
+    return DaggerRun(cfg, root).run()
+
+
+def test_probe_run_disagreement_scores_a_runs_rollout_states(tmp_path, monkeypatch, capsys):
+    script = load_script("probe_run_disagreement")
+    rows = small_run(tmp_path / "run", eval_episodes=2)
     s = script.score(tmp_path / "run", 0, 0.3, [0.0, 1e9])
     assert s["states"] == rows[1]["rollout_steps"] == 30
     assert s["asks"] == {0.0: 1.0, 1e9: 0.0} and s["covers"][1e9] == 0.0  # two fresh fits disagree somewhere at every state
@@ -54,12 +59,10 @@ def test_probe_run_disagreement_scores_a_runs_rollout_states(tmp_path, monkeypat
 
 
 def test_probe_retrain_steps_reproduces_a_round_and_leaves_the_run_alone(tmp_path, monkeypatch):
-    from ilkit.algos.dagger import DaggerConfig, DaggerRun
+    from ilkit.algos.dagger import DaggerRun
 
     script = load_script("probe_retrain_steps")
-    cfg = DaggerConfig(env="track", gate="auto", demos=2, rounds=1, episodes_per_round=2, train_seeds=2, steps=20, batch_size=32,
-                       hidden=16, depth=1, eval_episodes=3, num_envs=4, env_kwargs={"horizon": 15})
-    rows = DaggerRun(cfg, tmp_path / "run").run()
+    rows = small_run(tmp_path / "run", gate="auto", eval_episodes=3)
     weights = (tmp_path / "run" / "round_001" / "model.safetensors").read_bytes()
     same = script.retrain(tmp_path / "run", 1, 20, tmp_path / "out")  # the run's own steps: the run's own row
     assert same["success_rates"] == rows[1]["success_rates"] and same["expert_labels"] == rows[1]["expert_labels"]
