@@ -37,6 +37,8 @@ def test_collect_info_train_eval(tmp_path):
     for key in ("success_rate", "mean_return", "mean_length", "episodes", "collision_rate"):
         assert key in ev
     assert ev["episodes"] == 3 and video.stat().st_size > 0 and plot.stat().st_size > 0
+    lost = ev["failed_seeds"]  # exactly the lost episodes of seeds 5-7
+    assert len(lost) == round((1 - ev["success_rate"]) * 3) and set(lost) <= {5, 6, 7} and lost == sorted(lost)
     ex = last_json(ilkit("eval", "--expert", "scripted", "--env", "fork", "--episodes", "3", "--seed", "5", "--json"))
     assert ex["success_rate"] == 1.0 and ex["agent"] == "expert:scripted"
 

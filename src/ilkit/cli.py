@@ -145,7 +145,7 @@ def eval_cmd(
     """Evaluate a policy (or the expert) on seeded episodes."""
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.eval import evaluate_expert, evaluate_policy
-    from ilkit.eval.report import table
+    from ilkit.eval.report import failed_line, table
 
     kwargs = parse_env_kwargs(env_kwargs)
     check_plot_path(plot)
@@ -199,7 +199,7 @@ def eval_cmd(
     row = report.to_json()
     cols = ["env", "agent", "episodes", "success_rate", "mean_return", "mean_length"]
     cols += [c for c in ("collision_rate", "left_fraction", "right_fraction", "execute", "queries_per_episode", "ms_per_step") if row.get(c) is not None]
-    _out(row, json_out, table([row], cols))
+    _out(row, json_out, table([row], cols) + failed_line(report.failed_seeds, report.episodes))
 
 
 @app.command()

@@ -33,6 +33,9 @@ class EvalReport:
     queries_per_episode: float | None = None
     ms_per_step: float | None = None
     wall_seconds: float = 0.0
+    failed_seeds: list[int] = field(default_factory=list)
+    """Env seeds of the episodes that did not succeed, in order: ``ilkit eval RUN --seed S --episodes 1 --video F``
+    replays one."""
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -50,6 +53,7 @@ def summarize(results: list[EpisodeResult], env: str, agent: str, seed: int) -> 
         success_rate=float(np.mean([r.success for r in results])),
         mean_return=float(returns.mean()), std_return=float(returns.std()),
         mean_length=float(np.mean([r.length for r in results])), seed=seed,
+        failed_seeds=sorted(int(r.seed) for r in results if not r.success),
     )
     if all("collision" in r.info for r in results):
         report.collision_rate = float(np.mean([bool(r.info["collision"]) for r in results]))

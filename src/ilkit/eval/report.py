@@ -40,3 +40,11 @@ def json_line(obj: dict[str, Any]) -> str:
         return o
 
     return json.dumps(clean(obj), separators=(",", ":"), default=str)
+
+
+def failed_line(seeds: Sequence[int], episodes: int, limit: int = 20) -> str:
+    """The text under an eval table naming the lost episodes' seeds (the first ``limit``); empty when none was lost."""
+    if not seeds:
+        return ""
+    shown = ", ".join(str(s) for s in seeds[:limit]) + (", ..." if len(seeds) > limit else "")
+    return f"\nfailed seeds ({len(seeds)} of {episodes}): {shown}"
