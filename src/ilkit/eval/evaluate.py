@@ -34,7 +34,7 @@ class EvalReport:
     ms_per_step: float | None = None
     wall_seconds: float = 0.0
     failed_seeds: list[int] = field(default_factory=list)
-    """Env seeds of the episodes that did not succeed, in order: ``ilkit eval RUN --seed S --episodes 1 --video F``
+    """Env seeds of the episodes that did not succeed, ascending: ``ilkit eval RUN --seed S --episodes 1 --video F``
     replays one."""
     extra: dict[str, Any] = field(default_factory=dict)
 
