@@ -94,8 +94,8 @@ def test_bench_dagger_refines_bc_on_each_seeds_own_demos(tmp_path, monkeypatch):
 
     seen = {}
 
-    def refine(runs, train):  # stands in for the bisection: asks for 3 demos once per run
-        seen["rows"] = [train(i, 3) for i in range(len(runs))]
+    def refine(runs, train):  # stands in for the bisection: asks for 3 demos (one row per run)
+        seen["rows"] = train(3)
         return [3]
 
     monkeypatch.setattr(bench, "refine_bc", refine)
@@ -108,6 +108,17 @@ def test_bench_dagger_refines_bc_on_each_seeds_own_demos(tmp_path, monkeypatch):
         assert r["expert_success_rate"] == 1.0 and 0.0 <= r["success_rate"] <= 1.0
     monkeypatch.setattr(bench, "refine_bc", lambda runs, train: pytest.fail("refine_bc ran with --no-refine-bc"))
     run_bench(["track"], replace(cfg, refine_bc=False, repeats=1), tmp_path / "off")
+
+
+def test_bench_dagger_jobs_run_the_repeats_side_by_side_with_the_serial_rows(tmp_path):
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.samplers, cfg.repeats = {"horizon": 10}, ("hg-dagger",), ("uniform",), 2
+    serial, serial_verdicts, _ = run_bench(["track"], cfg, tmp_path / "serial")
+    side, side_verdicts, _ = run_bench(["track"], cfg, tmp_path / "side", jobs=2)
+    assert side == serial and side_verdicts == serial_verdicts
+    assert (tmp_path / "side" / "track" / f"seed{REPEAT_STRIDE}" / "hg-dagger-uniform" / "rounds.jsonl").is_file()
+    with pytest.raises(IlkitError, match="--jobs 0"):
+        run_bench(["track"], cfg, tmp_path / "none", jobs=0)
 
 
 def test_bench_dagger_methods_rollout_cap_beta_retrain_risk_and_gate(tmp_path):

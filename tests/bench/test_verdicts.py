@@ -99,8 +99,8 @@ def test_a_curve_that_never_reaches_the_line_fails_only_past_half_of_bcs_need():
     assert "it can no longer pass, and BC's need lies beyond its grid: add larger demo counts to --bc-demos)" in got[("hg-dagger", "balanced:0.5")]["line"]
     assert "stops at 300 labels, under half of what BC may need: add --rounds)" in got[("dagger", "balanced:0.5")]["line"]
     # refine_bc bisects for the curve inside the bracket only: BC reaches it at 6 demos (600 labels), so 300 fails.
-    def train(_, n):
-        return {**row("bc", "uniform", 100 * n, 0.96 if n >= 5 else 0.8, n), "round": None}
+    def train(n):
+        return [{**row("bc", "uniform", 100 * n, 0.96 if n >= 5 else 0.8, n), "round": None}]
     runs = [[{**r, "round": None} for r in bc] + [{**curves[1], "round": 1}]]
     assert refine_bc(runs, train) == [6] and verdicts(runs[0])[0]["verdict"] == "FAIL"
     runs = [[{**r, "round": None} for r in bc] + [{**curves[0], "round": 1}]]
@@ -114,16 +114,16 @@ def test_refine_bc_bisects_the_bracket_until_the_verdict_is_decided():
 
     calls = []
 
-    def train(i, n):
-        calls.append((i, n))
-        return bc(n, 0.01 * i)
+    def train(n):
+        calls.append(n)
+        return [bc(n, 0.01 * i) for i in range(len(runs))]
 
     runs = [[bc(5, 0.01 * i), bc(20, 0.01 * i), {**row("hg-dagger", "uniform", 640, 0.97), "round": 1},
              {**row("hg-dagger", "balanced:0.5", 700, 0.97), "round": 1}] for i in range(2)]
     assert {v["verdict"] for v in verdicts(mean_rows(runs, [0, 1]))} == {"UNDECIDED"}  # 640, 700 within 250-1000
     added = refine_bc(runs, train)
     # 12 (miss), 16 (hit), 14 (hit), 13 (hit): BC needs 13 demos, 1,300 labels, line 650
-    assert added == [12, 16, 14, 13] and calls == [(i, n) for n in added for i in (0, 1)]
+    assert added == [12, 16, 14, 13] and calls == added
     assert all([r["demos"] for r in run if r["method"] == "bc"] == [5, 12, 13, 14, 16, 20] for run in runs)
     got = {v["sampler"]: v["verdict"] for v in verdicts(mean_rows(runs, [0, 1]))}
     assert got == {"uniform": "PASS", "balanced:0.5": "FAIL"}

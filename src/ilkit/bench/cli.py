@@ -116,6 +116,7 @@ def bench_dagger(
     train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per point from seeds s + 1000 j on the same data; the point is their mean."),
     seed: int = typer.Option(0, "--seed"),
     repeats: int = typer.Option(1, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows and verdicts use their means."),
+    jobs: int = typer.Option(1, "--jobs", help="Run the repeats side by side, one process each (the rows are those of a serial run; set OMP_NUM_THREADS=1)."),
     refine_bc: bool = typer.Option(True, "--refine-bc/--no-refine-bc", help="Bisect BC's demo counts while a BC point could decide an UNDECIDED verdict."),
     plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
     workdir: Optional[Path] = typer.Option(None, "--workdir", help="Keep the demos and every run here, a new or empty folder (default: a temporary one, removed at the end)."),
@@ -138,7 +139,7 @@ def bench_dagger(
         cfg = replace(BenchConfig.quick(seed), **{k: v for k, v in settings.items() if typed(ctx, k)})
     else:
         cfg = BenchConfig(**settings)
-    rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg, workdir, resume=resume)
+    rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg, workdir, resume=resume, jobs=jobs)
     save_plot(rows, verdicts, plot)
     cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
     lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]

@@ -20,11 +20,13 @@ lacks, and extends each run to ``rounds`` (``RESUMABLE`` names the settings that
 from __future__ import annotations
 
 import json
+import multiprocessing
 import re
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import DaggerRun, mean_evaluations
@@ -248,27 +250,40 @@ def interactive_rows(dcfg: DaggerConfig, out: Path) -> list[dict[str, Any]]:
     return run.run()
 
 
-def run_repeats(env: str, cfg: BenchConfig, root: Path) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
+def run_repeats(env: str, cfg: BenchConfig, root: Path, jobs: int = 1) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
     """One env's rows averaged over ``cfg.repeats`` seeds, and each seed's own rows (BC's grid refined
-    where the verdicts need it, with ``cfg.refine_bc``)."""
+    where the verdicts need it, with ``cfg.refine_bc``); the repeats run in ``jobs`` processes."""
     seeds = [cfg.seed + REPEAT_STRIDE * r for r in range(cfg.repeats)]
     roots = [root] if cfg.repeats == 1 else [root / f"seed{s}" for s in seeds]
     cfgs = [replace(cfg, seed=s, repeats=1) for s in seeds]
-    runs = [run_env(env, c, r) for c, r in zip(cfgs, roots)]
+    runs = in_workers(run_env, [(env, c, r) for c, r in zip(cfgs, roots)], jobs)
     if cfg.refine_bc:
         commons = [{k: run[0][k] for k in ("env", "expert_success_rate", "expert_mean_return")} for run in runs]
-        refine_bc(runs, lambda i, n: bc_row(env, cfgs[i], roots[i], n, commons[i]))
+        refine_bc(runs, lambda n: in_workers(bc_row, [(env, c, r, n, m) for c, r, m in zip(cfgs, roots, commons)], jobs))
     if cfg.repeats == 1:
         return runs[0], runs
     return mean_rows(runs, seeds), runs
 
 
+def in_workers(fn: Callable[..., Any], calls: list[tuple], jobs: int) -> list[Any]:
+    """``[fn(*args) for args in calls]``, spread over up to ``jobs`` fresh (spawned) processes when jobs > 1.
+
+    Every call seeds itself from its arguments, so the results are those of the serial loop."""
+    if jobs <= 1 or len(calls) <= 1:
+        return [fn(*args) for args in calls]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(fn, *zip(*calls)))
+
+
 def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None,
-              resume: bool = False) -> tuple[list[dict], list[dict], list[str]]:
+              resume: bool = False, jobs: int = 1) -> tuple[list[dict], list[dict], list[str]]:
     """Rows, verdicts, and the env names skipped because they do not resolve here. In ``workdir`` (a new or
     empty folder) the demos and runs are kept, and ``ilkit dagger --resume DIR --rounds N`` continues a run,
     e.g. DIR = WORKDIR/metaworld_reach-v3/hg-dagger-balanced0.5 (with repeats, WORKDIR/ENV/seedS/...).
-    With ``resume`` the workdir is an earlier bench's, and what it holds is reused (see the module doc)."""
+    With ``resume`` the workdir is an earlier bench's, and what it holds is reused (see the module doc).
+    ``jobs`` > 1 runs the repeats side by side, one process each (the rows are the same)."""
+    if jobs < 1:
+        raise IlkitError(f"bench dagger: --jobs {jobs}: use 1 or more processes")
     if resume:
         check_resumable(cfg, workdir)
     elif workdir is not None and Path(workdir).exists() and (not Path(workdir).is_dir() or any(Path(workdir).iterdir())):
@@ -286,7 +301,7 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
     rows: list[dict[str, Any]] = []
     targets: list[dict[str, Any]] = []
     for env in use:
-        mean, runs = run_repeats(env, cfg, root / env.replace("/", "_"))
+        mean, runs = run_repeats(env, cfg, root / env.replace("/", "_"), jobs)
         rows += mean
         targets += with_seed_verdicts(verdicts(mean), [verdicts(r) for r in runs])
     if tmp is not None:

@@ -25,11 +25,11 @@ PER_POINT = ("expert_labels", "success_rate", "mean_return", "success_rates", "m
 """What a bench row takes from a DAgger round's row (the per-training-seed lists only with train_seeds > 1)."""
 
 
-def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int, int], dict[str, Any]], max_rounds: int = 10) -> list[int]:
+def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int], list[dict[str, Any]]], max_rounds: int = 10) -> list[int]:
     """Bisects BC's grid in place while a verdict on the mean curve is UNDECIDED for want of BC points.
 
     Each step trains BC at the middle demo count of the bracket around the mean curve's first
-    crossing (``train(run_index, demos)`` -> row, once per run) and inserts the rows in demo order, so
+    crossing (``train(demos)`` -> one row per run, in run order) and inserts the rows in demo order, so
     every run keeps one grid. It stops when no undecided verdict could be decided by a BC point (its
     ``refine``: a curve that stops short needs rounds, not BC points), the bracket's ends are
     consecutive demo counts, or BC never reaches the line (more demos than the grid's largest would
@@ -47,9 +47,9 @@ def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int, int], dict
         if hi - lo <= 1:
             break
         n = (lo + hi) // 2
-        for i, run in enumerate(runs):
+        for run, new in zip(runs, train(n), strict=True):
             at = next(k for k, r in enumerate(run) if r["method"] != "bc" or r["demos"] > n)
-            run.insert(at, train(i, n))
+            run.insert(at, new)
         added.append(n)
     return added
 
