@@ -268,7 +268,8 @@ def run_repeats(env: str, cfg: BenchConfig, root: Path, jobs: int = 1) -> tuple[
 def in_workers(fn: Callable[..., Any], calls: list[tuple], jobs: int) -> list[Any]:
     """``[fn(*args) for args in calls]``, spread over up to ``jobs`` fresh (spawned) processes when jobs > 1.
 
-    Every call seeds itself from its arguments, so the results are those of the serial loop."""
+    Every call seeds itself from its arguments, so the results are those of the serial loop. The workers
+    import the calling script, so a script that asks for jobs > 1 runs from ``if __name__ == "__main__":``."""
     if jobs <= 1 or len(calls) <= 1:
         return [fn(*args) for args in calls]
     with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn")) as pool:
