@@ -4,7 +4,8 @@ Per env: the expert on the evaluation seeds; BC trained on more and more demonst
 (by default beta = 0 after round 0) and HG-DAgger (auto gate) from a few demonstrations, each with
 the ``uniform`` and ``balanced:0.5`` samplers, one row per round. Every row counts the expert labels
 the policy was trained on (demonstration steps + correction steps). With ``repeats`` > 1 the whole
-run is repeated at independent seeds and every row is the mean of the repeats' rows. With
+run is repeated at independent seeds and every row is the mean of the repeats' rows (``jobs`` > 1
+runs the repeats in that many processes, with the same rows). With
 ``train_seeds`` > 1 every point (BC's too) is the mean of that many policies trained on the same data
 from different seeds; in DAgger the first of them drives the next round's rollouts.
 
