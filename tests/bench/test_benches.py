@@ -89,6 +89,31 @@ def test_bench_dagger_resume_reuses_the_workdir_and_extends_its_runs(tmp_path, m
     assert json.loads((w / "bench.json").read_text())["rounds"] == cfg.rounds
 
 
+def test_bench_dagger_resume_reads_a_subset_of_its_seeds_or_adds_repeats(tmp_path, monkeypatch):
+    import ilkit.bench.dagger as bench
+
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.samplers, cfg.refine_bc, cfg.bc_demos = {"horizon": 10}, ("hg-dagger",), ("uniform",), False, (2,)
+    cfg.repeats = 3
+    w = tmp_path / "w"
+    full, full_verdicts, _ = run_bench(["track"], cfg, w)
+    monkeypatch.setattr(bench, "train_on_dataset", lambda *a, **k: pytest.fail("a kept BC point was retrained"))
+    monkeypatch.setattr(bench.DaggerRun, "run", lambda self, *a, **k: pytest.fail("a kept run was extended"))
+    part, part_verdicts, _ = run_bench(["track"], replace(cfg, seed=REPEAT_STRIDE, repeats=2), w, resume=True)
+    assert [r["runs"] for r in part] == [r["runs"][1:] for r in full]  # the mean of seeds 1,000,000 and 2,000,000
+    assert [r["success_rate"] for r in part] == pytest.approx([sum(x["success_rate"] for x in r["runs"][1:]) / 2 for r in full])
+    assert [v["per_seed"] for v in part_verdicts] == [v["per_seed"][1:] for v in full_verdicts]
+    saved = json.loads((w / "bench.json").read_text())
+    assert (saved["seed"], saved["repeats"]) == (0, 3)  # the workdir still holds three seeds
+    for seed, repeats in ((0, 1), (REPEAT_STRIDE, 3), (5 * REPEAT_STRIDE, 2)):
+        with pytest.raises(IlkitError, match=f"has seed = 0, repeats = 3, this run --seed {seed} --repeats {repeats}"):
+            run_bench(["track"], replace(cfg, seed=seed, repeats=repeats), w, resume=True)
+    monkeypatch.undo()
+    more, _, _ = run_bench(["track"], replace(cfg, repeats=4), w, resume=True)  # one more seed, the kept three reused
+    assert [r["runs"][:3] for r in more] == [r["runs"] for r in full] and len(more[0]["runs"]) == 4
+    assert json.loads((w / "bench.json").read_text())["repeats"] == 4
+
+
 def test_bench_dagger_refines_bc_on_each_seeds_own_demos(tmp_path, monkeypatch):
     import ilkit.bench.dagger as bench
 

@@ -120,7 +120,7 @@ def bench_dagger(
     refine_bc: bool = typer.Option(True, "--refine-bc/--no-refine-bc", help="Bisect BC's demo counts while a BC point could decide an UNDECIDED verdict."),
     plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
     workdir: Optional[Path] = typer.Option(None, "--workdir", help="Keep the demos and every run here, a new or empty folder (default: a temporary one, removed at the end)."),
-    resume: bool = typer.Option(False, "--resume", help="With --workdir: reuse an earlier bench's demos, BC points and runs there, extending each run to --rounds (only --rounds, --bc-demos, --methods, --samplers, --refine-bc may differ)."),
+    resume: bool = typer.Option(False, "--resume", help="With --workdir: reuse an earlier bench's demos, BC points and runs there, extending each run to --rounds (only --rounds, --bc-demos, --methods, --samplers, --refine-bc may differ, and on a workdir of repeats --seed / --repeats: a subset of its seeds, or more repeats)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5 by default."""

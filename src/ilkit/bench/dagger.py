@@ -15,7 +15,8 @@ expert's success with at most half the labels BC needs.
 A kept ``workdir`` holds ``bench.json`` (the config), per env (per seed with repeats) ``demos/``,
 ``init/``, ``bc_rows.jsonl`` (each BC point as it is measured) and one DAgger run per curve. With
 ``resume`` the bench reuses them: it collects only the demos it lacks, trains only the BC points it
-lacks, and extends each run to ``rounds`` (``RESUMABLE`` names the settings that may change).
+lacks, and extends each run to ``rounds`` (``RESUMABLE`` and ``SEED_SET`` name the settings that may
+change: a resume with ``--seed S --repeats 3`` on a nine-seed workdir gives those three seeds' rows).
 """
 
 from __future__ import annotations
@@ -46,6 +47,10 @@ SAMPLERS = ("uniform", "balanced:0.5")
 METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
 RESUMABLE = ("rounds", "bc_demos", "methods", "samplers", "refine_bc")
 """BenchConfig fields a ``resume`` may change: each adds rows or rounds and leaves the measured ones as they are."""
+SEED_SET = ("seed", "repeats")
+"""BenchConfig fields a ``resume`` may also change where the workdir holds one folder per seed (``repeats``
+> 1 before and now): to a subset of its seeds (e.g. three of nine: their mean and verdicts), or to more
+repeats from the same first seed (the new seeds are run, the kept ones reused)."""
 REPEAT_STRIDE = 1_000_000
 """Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
 ..., rollouts from s + 100000 + ...), so repeats are spaced apart to be independent."""
@@ -251,10 +256,15 @@ def interactive_rows(dcfg: DaggerConfig, out: Path) -> list[dict[str, Any]]:
     return run.run()
 
 
+def repeat_seeds(seed: int, repeats: int) -> list[int]:
+    """The seeds of a bench's repeats (their folders are WORKDIR/ENV/seedS when repeats > 1)."""
+    return [seed + REPEAT_STRIDE * r for r in range(repeats)]
+
+
 def run_repeats(env: str, cfg: BenchConfig, root: Path, jobs: int = 1) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
     """One env's rows averaged over ``cfg.repeats`` seeds, and each seed's own rows (BC's grid refined
     where the verdicts need it, with ``cfg.refine_bc``); the repeats run in ``jobs`` processes."""
-    seeds = [cfg.seed + REPEAT_STRIDE * r for r in range(cfg.repeats)]
+    seeds = repeat_seeds(cfg.seed, cfg.repeats)
     roots = [root] if cfg.repeats == 1 else [root / f"seed{s}" for s in seeds]
     cfgs = [replace(cfg, seed=s, repeats=1) for s in seeds]
     runs = in_workers(run_env, [(env, c, r) for c, r in zip(cfgs, roots)], jobs)
@@ -286,14 +296,15 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
     ``jobs`` > 1 runs the repeats side by side, one process each (the rows are the same)."""
     if jobs < 1:
         raise IlkitError(f"bench dagger: --jobs {jobs}: use 1 or more processes")
+    saved = cfg
     if resume:
-        check_resumable(cfg, workdir)
+        saved = check_resumable(cfg, workdir)
     elif workdir is not None and Path(workdir).exists() and (not Path(workdir).is_dir() or any(Path(workdir).iterdir())):
         raise IlkitError(f"bench dagger: --workdir {workdir} is not a new or empty folder (its demos would be appended to; "
                          "--resume reuses an earlier bench's)")
     if workdir is not None:
         Path(workdir).mkdir(parents=True, exist_ok=True)
-        write_json(Path(workdir) / "bench.json", config_json(cfg))
+        write_json(Path(workdir) / "bench.json", config_json(saved))
     use = [e for e in envs if resolvable(e)]
     skipped = [e for e in envs if e not in use]
     if not use:
@@ -316,8 +327,10 @@ def config_json(cfg: BenchConfig) -> dict[str, Any]:
     return json.loads(json.dumps(asdict(cfg)))
 
 
-def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> None:
-    """One-line errors unless ``workdir`` holds an earlier bench whose settings differ from ``cfg`` only in ``RESUMABLE``."""
+def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> BenchConfig:
+    """One-line errors unless ``workdir`` holds an earlier bench whose settings differ from ``cfg`` only in
+    ``RESUMABLE`` (and ``SEED_SET``, as it says); returns the config the workdir's bench.json is to record:
+    ``cfg``, with the saved seeds where ``cfg`` reads a subset of them."""
     if workdir is None:
         raise IlkitError("bench dagger: --resume needs --workdir DIR, the earlier bench's")
     path = Path(workdir) / "bench.json"
@@ -330,10 +343,28 @@ def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> None:
     if not isinstance(saved, dict):
         raise IlkitError(f"bench dagger --resume: {path} must hold a JSON object")
     for k, want in config_json(cfg).items():
-        if k not in RESUMABLE and saved.get(k) != want:
+        if k not in RESUMABLE + SEED_SET and saved.get(k) != want:
             flag = "--" + k.replace("_", "-")
             raise IlkitError(f"bench dagger --resume: {path} has {k} = {saved.get(k)!r}, this run {flag} {want!r} "
-                             f"(only {', '.join('--' + r.replace('_', '-') for r in RESUMABLE)} may change)")
+                             f"(only {', '.join('--' + r.replace('_', '-') for r in RESUMABLE)} may change, and "
+                             "--seed / --repeats within a workdir of repeats)")
+    return check_seed_set(cfg, saved.get("seed"), saved.get("repeats"), path)
+
+
+def check_seed_set(cfg: BenchConfig, seed: Any, repeats: Any, path: Path) -> BenchConfig:
+    """``check_resumable``'s rule for ``SEED_SET`` against the saved ``seed`` and ``repeats``."""
+    if (seed, repeats) == (cfg.seed, cfg.repeats):
+        return cfg
+    held = f"{path} has seed = {seed!r}, repeats = {repeats!r}, this run --seed {cfg.seed} --repeats {cfg.repeats}"
+    if not (isinstance(seed, int) and isinstance(repeats, int)) or repeats < 2 or cfg.repeats < 2:
+        raise IlkitError(f"bench dagger --resume: {held} (the seeds may change only between benches of "
+                         "--repeats 2 or more, which keep a folder per seed)")
+    if set(repeat_seeds(cfg.seed, cfg.repeats)) <= set(repeat_seeds(seed, repeats)):
+        return replace(cfg, seed=seed, repeats=repeats)
+    if cfg.seed == seed and cfg.repeats > repeats:
+        return cfg
+    raise IlkitError(f"bench dagger --resume: {held}: neither a subset of its seeds nor more repeats "
+                     f"from its --seed {seed}")
 
 
 def each_figure(row: dict[str, Any], key: str) -> list[tuple[int, float]]:
