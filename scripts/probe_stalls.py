@@ -16,6 +16,7 @@ Inference only (seconds). Usage::
 from __future__ import annotations
 
 import argparse
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from ilkit.data import Dataset
 from ilkit.data.schema import OBS
 from ilkit.errors import IlkitError
 from ilkit.policies.checkpoint import load_policy
+from ilkit.policies.policy import Policy
 
 
 def step_changes(obs: np.ndarray) -> np.ndarray:
@@ -41,12 +43,18 @@ def thinned(obs: np.ndarray, d: float) -> int:
     return kept
 
 
+@functools.cache
+def round_policy(run: Path, k: int) -> Policy | None:
+    """Round ``k``'s policy of ``run``, loaded once (None: no such round)."""
+    path = run / f"round_{k:03d}"
+    return load_policy(path) if (path / "model.safetensors").is_file() else None
+
+
 def fit_error(run: Path, k: int, obs: np.ndarray, expert: np.ndarray) -> float | None:
     """Mean max-dim |a_policy - a_expert| of round ``k``'s policy on these states (None: no such round)."""
-    path = run / f"round_{k:03d}"
-    if not (path / "model.safetensors").is_file():
+    policy = round_policy(run, k)
+    if policy is None:
         return None
-    policy = load_policy(path)
     with torch.no_grad():
         pred = policy.predict_action_chunk(torch.tensor(obs, dtype=torch.float32)[:, None])[:, 0].numpy()
     return float(np.abs(pred - expert).max(axis=1).mean())
@@ -58,7 +66,9 @@ def main() -> None:
     ap.add_argument("--demos", type=Path, required=True, help="expert demos of the same env (e.g. a bench seed's demos/)")
     ap.add_argument("--percentile", type=float, default=5.0)
     args = ap.parse_args()
-    base = load_policy(args.run / "round_000")
+    base = round_policy(args.run, 0)
+    if base is None:
+        raise SystemExit(f"{args.run}: no round_000 policy (not a DAgger run directory)")
     if base.config.discrete or base.config.n_obs != 1:
         raise SystemExit(f"{args.run}: this probe reads continuous actions and single observations")
 
