@@ -200,7 +200,8 @@ def test_bench_dagger_repeats_average_seeds_and_keep_each_seed(tmp_path):
     single, _, _ = run_bench(["track"], replace(cfg, repeats=1, seed=REPEAT_STRIDE), tmp_path / "alone")
     assert len(rows) == len(single) and all(len(r["runs"]) == 2 for r in rows)
     for row, one in zip(rows, single):  # the second repeat is the same as running its seed alone
-        assert row["runs"][1] == {"seed": REPEAT_STRIDE, **{k: one[k] for k in ("expert_labels", "success_rate", "mean_return")}}
+        kept = ("expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return")
+        assert row["runs"][1] == {"seed": REPEAT_STRIDE, **{k: one[k] for k in kept}}
         assert row["success_rate"] == pytest.approx((row["runs"][0]["success_rate"] + one["success_rate"]) / 2)
     assert (tmp_path / "track" / "seed0" / "dagger-uniform" / "rounds.jsonl").exists()
     episode_seeds = [{m.seed for d in ("demos", "init") for m in Dataset(tmp_path / "track" / f"seed{s}" / d).episodes}

@@ -17,6 +17,7 @@ from ilkit.errors import IlkitError
 
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: each prints a table, --json prints one JSON object last.")
 
+DAGGER_COLUMNS = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
 DEFAULT_CHUNKING_POLICY = "mdn"  # = ilkit.bench.chunking.DEFAULT_POLICY (kept here so --help needs no torch import)
 
 
@@ -124,7 +125,7 @@ def bench_dagger(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (auto), uniform and balanced:0.5 by default."""
-    from ilkit.bench.dagger import BenchConfig, run_bench, save_plot
+    from ilkit.bench.dagger import BenchConfig, bench_output, run_bench, save_plot
     from ilkit.data.samplers import split_specs
     from ilkit.eval.report import table
 
@@ -141,9 +142,26 @@ def bench_dagger(
         cfg = BenchConfig(**settings)
     rows, verdicts, skipped = run_bench(list(parse_list(envs, str, "--envs")), cfg, workdir, resume=resume, jobs=jobs)
     save_plot(rows, verdicts, plot)
-    cols = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
-    lines = [table(rows, cols)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]
-    _out({"bench": "dagger", "rows": rows, "targets": verdicts, "skipped": skipped, "plot": str(plot)}, json_out, "\n".join(lines))
+    lines = [table(rows, DAGGER_COLUMNS)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]
+    _out({**bench_output(cfg, rows, verdicts, skipped), "plot": str(plot)}, json_out, "\n".join(lines))
+
+
+@bench_app.command("pool")
+def bench_pool(
+    files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds (a pooled output too)."),
+    plot: Path = typer.Option(Path("runs/bench/dagger_pool.png"), "--plot", help="The pooled curves, as bench dagger plots them."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last (itself a bench dagger output that can be pooled)."),
+) -> None:
+    """Pools bench dagger runs at disjoint seeds into the rows and verdicts of one --repeats bench over all of them."""
+    from ilkit.bench.dagger import save_plot
+    from ilkit.bench.pool import pool
+    from ilkit.eval.report import table
+
+    check_plot_path(plot)
+    res = pool(files)
+    save_plot(res["rows"], res["targets"], plot)
+    lines = [table(res["rows"], DAGGER_COLUMNS), f"seeds {', '.join(map(str, res['seeds']))}"] + [v["line"] for v in res["targets"]]
+    _out({**res, "plot": str(plot)}, json_out, "\n".join(lines + [f"plot {plot}"]))
 
 
 @bench_app.command("suite")

@@ -322,6 +322,13 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
     return rows, targets, skipped
 
 
+def bench_output(cfg: BenchConfig, rows: list[dict], targets: list[dict], skipped: list[str]) -> dict[str, Any]:
+    """What ``--json`` prints: the rows and verdicts with the settings and seeds that made them (what
+    ``ilkit bench pool`` needs to pool benches run at other seeds)."""
+    return {"bench": "dagger", "config": config_json(cfg), "seeds": repeat_seeds(cfg.seed, cfg.repeats), "rows": rows,
+            "targets": targets, "skipped": skipped}
+
+
 def config_json(cfg: BenchConfig) -> dict[str, Any]:
     """``cfg`` as the JSON object saved in WORKDIR/bench.json (sequences as lists)."""
     return json.loads(json.dumps(asdict(cfg)))

@@ -23,6 +23,8 @@ TOLERANCE = 1e-9
 """Slack in "reaches FRACTION of the expert": floating-point rounding of means must not decide a verdict."""
 PER_POINT = ("expert_labels", "success_rate", "mean_return", "success_rates", "mean_returns")
 """What a bench row takes from a DAgger round's row (the per-training-seed lists only with train_seeds > 1)."""
+EXPERT = ("expert_success_rate", "expert_mean_return")
+"""The expert's figures in every row of an env (one per seed in a mean row's ``runs``)."""
 
 
 def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int], list[dict[str, Any]]], max_rounds: int = 10) -> list[int]:
@@ -56,12 +58,12 @@ def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int], list[dict
 
 def mean_rows(runs: list[list[dict[str, Any]]], seeds: list[int]) -> list[dict[str, Any]]:
     """Row i of the result is the mean of row i of every run (the runs share one grid); its ``runs``
-    list keeps each seed's own figures (and, with train_seeds > 1, each of its policies')."""
+    list keeps each seed's own figures (and, with train_seeds > 1, each of its policies'), the expert's too."""
     averaged = ("success_rate", "mean_return", "expert_success_rate", "expert_mean_return")
     out = []
     for same in zip(*runs, strict=True):
         mean = {k: sum(r[k] for r in same) / len(same) for k in averaged}
-        each = [{"seed": s, **{k: r[k] for k in PER_POINT if k in r}} for s, r in zip(seeds, same)]
+        each = [{"seed": s, **{k: r[k] for k in PER_POINT + EXPERT if k in r}} for s, r in zip(seeds, same)]
         first = {k: v for k, v in same[0].items() if k not in ("success_rates", "mean_returns")}
         out.append({**first, **mean, "expert_labels": round(sum(r["expert_labels"] for r in same) / len(same)), "runs": each})
     return out

@@ -1,0 +1,89 @@
+"""ilkit bench pool: seed sets run apart pool into the rows and verdicts of one --repeats bench."""
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from ilkit.bench.dagger import REPEAT_STRIDE, BenchConfig, bench_output, repeat_seeds, run_bench
+from ilkit.bench.pool import pool
+from ilkit.errors import IlkitError
+
+
+def write(path, obj):
+    path.write_text("a progress line first\n" + json.dumps(obj) + "\n")  # the --json object is the last line
+    return path
+
+
+@pytest.fixture(scope="module")
+def benches(tmp_path_factory):
+    """A three-seed bench, and its seeds as two benches run apart: seeds 0 and 1,000,000 (read back from
+    the three-seed workdir) and 2,000,000 alone (a fresh workdir, a single-seed output)."""
+    tmp = tmp_path_factory.mktemp("pool")
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.samplers, cfg.refine_bc, cfg.repeats = {"horizon": 10}, ("hg-dagger",), ("uniform", "balanced:0.5"), False, 3
+    full = run_bench(["track"], cfg, tmp / "w")
+    first = replace(cfg, repeats=2)
+    last = replace(cfg, seed=2 * REPEAT_STRIDE, repeats=1)
+    a = write(tmp / "a.json", bench_output(first, *run_bench(["track"], first, tmp / "w", resume=True)))
+    b = write(tmp / "b.json", bench_output(last, *run_bench(["track"], last, tmp / "one")))
+    return {"full": json.loads(json.dumps(bench_output(cfg, *full))), "a": a, "b": b, "tmp": tmp}
+
+
+def test_pooled_seed_sets_give_the_rows_and_verdicts_of_one_repeats_bench(benches):
+    full = benches["full"]
+    res = pool([benches["b"], benches["a"]])  # in any order: the seeds are averaged in seed order
+    assert res["seeds"] == full["seeds"] == repeat_seeds(0, 3)
+    assert res["rows"] == full["rows"] and res["targets"] == full["targets"]
+    assert all(len(v["per_seed"]) == 3 for v in res["targets"])
+    assert res["config"] == {**full["config"], "seed": None, "repeats": None}
+    # a pooled output is a bench output: pooling it with nothing else gives it back
+    again = pool([write(benches["tmp"] / "pooled.json", res)])
+    assert again["rows"] == full["rows"] and again["targets"] == full["targets"]
+
+
+def edited(benches, name, change):
+    obj = json.loads(benches["a"].read_text().splitlines()[-1])
+    change(obj)
+    return write(benches["tmp"] / name, obj)
+
+
+def test_pool_refuses_benches_that_are_not_alike_with_one_line_errors(benches):
+    a, b, tmp = benches["a"], benches["b"], benches["tmp"]
+    with pytest.raises(IlkitError, match=f"seed 0 is in both {a} and {a}"):
+        pool([a, a])
+    other = edited(benches, "steps.json", lambda o: o["config"].update(steps=21))
+    with pytest.raises(IlkitError, match=r"differ in --steps: 20 and 21"):
+        pool([b, other])
+    short = edited(benches, "short.json", lambda o: o["rows"].pop())
+    with pytest.raises(IlkitError, match=r"has 6 rows, .*short.json 5 \(pool benches with the same --bc-demos"):
+        pool([b, short])
+    swapped = edited(benches, "swapped.json", lambda o: o["rows"].insert(0, o["rows"].pop(2)))
+    with pytest.raises(IlkitError, match=r"row 0 is track bc at 2 demos, .*swapped.json's is track hg-dagger uniform round 0"):
+        pool([b, swapped])
+    old = edited(benches, "old.json", lambda o: o.pop("seeds"))
+    with pytest.raises(IlkitError, match=r"old.json: field 'seeds' is missing .* rerun its command with --resume"):
+        pool([old])
+    wrong = edited(benches, "wrong.json", lambda o: o.update(seeds=[0, 7]))
+    with pytest.raises(IlkitError, match=r"row 0 has figures for seeds \[0, 1000000\], its field 'seeds' says \[0, 7\]"):
+        pool([wrong])
+    (tmp / "text.json").write_text("not json\n")
+    with pytest.raises(IlkitError, match="text.json: its last line is not JSON"):
+        pool([tmp / "text.json"])
+    (tmp / "chunking.json").write_text(json.dumps({"bench": "chunking", "rows": []}) + "\n")
+    with pytest.raises(IlkitError, match="not the --json output of ilkit bench dagger"):
+        pool([tmp / "chunking.json"])
+    with pytest.raises(IlkitError, match="give one or more"):
+        pool([])
+
+
+def test_bench_pool_command_prints_the_table_verdicts_and_one_json_object(benches):
+    import subprocess
+    import sys
+
+    plot = benches["tmp"] / "pool.png"
+    cmd = [sys.executable, "-m", "ilkit.cli", "bench", "pool", str(benches["a"]), str(benches["b"]), "--plot", str(plot)]
+    text = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=True).stdout
+    assert "seeds 0, 1000000, 2000000" in text and "(per seed: " in text and plot.stat().st_size > 0
+    out = json.loads(subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300, check=True).stdout.splitlines()[-1])
+    assert out["rows"] == benches["full"]["rows"] and out["targets"] == benches["full"]["targets"] and out["plot"] == str(plot)
