@@ -67,6 +67,9 @@ def test_pool_refuses_benches_that_are_not_alike_with_one_line_errors(benches):
     wrong = edited(benches, "wrong.json", lambda o: o.update(seeds=[0, 7]))
     with pytest.raises(IlkitError, match=r"row 0 has figures for seeds \[0, 1000000\], its field 'seeds' says \[0, 7\]"):
         pool([wrong])
+    torn = edited(benches, "torn.json", lambda o: o["rows"][1].pop("success_rate"))
+    with pytest.raises(IlkitError, match=r"torn.json: row 1 is not a bench row \(it needs env, method"):
+        pool([torn])
     (tmp / "text.json").write_text("not json\n")
     with pytest.raises(IlkitError, match="text.json: its last line is not JSON"):
         pool([tmp / "text.json"])

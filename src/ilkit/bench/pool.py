@@ -46,6 +46,10 @@ def load_bench(path: Path) -> dict[str, Any]:
                              "before ilkit bench pool: rerun its command with --resume on its workdir to rewrite it)")
     if not obj["rows"] or not all(isinstance(s, int) for s in obj["seeds"]):
         raise IlkitError(f"bench pool: {path}: no rows, or field 'seeds' is not a list of integers")
+    need = ("env", "method", "sampler", "expert_labels", "success_rate", "mean_return")
+    for i, row in enumerate(obj["rows"]):
+        if not isinstance(row, dict) or any(k not in row for k in need):
+            raise IlkitError(f"bench pool: {path}: row {i} is not a bench row (it needs {', '.join(need)})")
     return obj
 
 
