@@ -4,8 +4,10 @@ import json
 from dataclasses import replace
 
 import pytest
+import torch
 
 from ilkit.bench.dagger import REPEAT_STRIDE, BenchConfig, bench_output, repeat_seeds, run_bench
+from ilkit.bench.machine import machine
 from ilkit.bench.pool import pool
 from ilkit.errors import IlkitError
 
@@ -40,6 +42,11 @@ def test_pooled_seed_sets_give_the_rows_and_verdicts_of_one_repeats_bench(benche
     # a pooled output is a bench output: pooling it with nothing else gives it back
     again = pool([write(benches["tmp"] / "pooled.json", res)])
     assert again["rows"] == full["rows"] and again["targets"] == full["targets"]
+    # each file's machine is kept, in the files' order, through a second pooling too
+    assert full["machine"] == machine() and full["machine"]["torch_threads"] == torch.get_num_threads()
+    assert res["machines"] == [json.loads(benches[k].read_text().splitlines()[-1])["machine"] for k in ("b", "a")] == again["machines"]
+    old = edited(benches, "no_machine.json", lambda o: o.pop("machine"))
+    assert pool([old, benches["b"]])["machines"] == [None, full["machine"]]
 
 
 def edited(benches, name, change):

@@ -33,6 +33,7 @@ from typing import Any, Callable, Sequence
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import DaggerRun, mean_evaluations
 from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query, check_retrain, check_risk, check_sampler
+from ilkit.bench.machine import machine
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.collect.recorder import collect
@@ -324,9 +325,9 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
 
 def bench_output(cfg: BenchConfig, rows: list[dict], targets: list[dict], skipped: list[str]) -> dict[str, Any]:
     """What ``--json`` prints: the rows and verdicts with the settings and seeds that made them (what
-    ``ilkit bench pool`` needs to pool benches run at other seeds)."""
+    ``ilkit bench pool`` needs to pool benches run at other seeds), and the machine they ran on."""
     return {"bench": "dagger", "config": config_json(cfg), "seeds": repeat_seeds(cfg.seed, cfg.repeats), "rows": rows,
-            "targets": targets, "skipped": skipped}
+            "targets": targets, "skipped": skipped, "machine": machine()}
 
 
 def config_json(cfg: BenchConfig) -> dict[str, Any]:

@@ -94,9 +94,9 @@ def describe(place: tuple) -> str:
 
 
 def pool(paths: list[Path]) -> dict[str, Any]:
-    """The pooled bench: ``{"bench": "dagger", "config", "seeds", "rows", "targets", "pooled"}``, as one
-    ``--repeats`` bench over all the files' seeds would print it (``config``'s seed and repeats are None:
-    ``seeds`` lists them)."""
+    """The pooled bench: ``{"bench": "dagger", "config", "seeds", "rows", "targets", "pooled", "machines"}``, as
+    one ``--repeats`` bench over all the files' seeds would print it (``config``'s seed and repeats are None:
+    ``seeds`` lists them; ``machines``: each file's ``machine``, None for an output from before it was kept)."""
     if not paths:
         raise IlkitError("bench pool: give one or more --json outputs of ilkit bench dagger")
     benches = [load_bench(p) for p in paths]
@@ -114,4 +114,4 @@ def pool(paths: list[Path]) -> dict[str, Any]:
     targets = with_seed_verdicts(verdicts(rows), [verdicts(r) for r in ordered])
     config = {**benches[0]["config"], "seed": None, "repeats": None}
     return {"bench": "dagger", "config": config, "seeds": seeds, "rows": rows, "targets": targets,
-            "pooled": [str(p) for p in paths]}
+            "pooled": [str(p) for p in paths], "machines": [m for b in benches for m in b.get("machines", [b.get("machine")])]}

@@ -1,0 +1,35 @@
+"""What a bench ran on, kept in its ``--json`` output.
+
+Training is bitwise reproducible for a given seed only with the same CPU kernels and the same number
+of torch threads (on the 2-core machine of docs/BENCHMARKS.md a policy trained on 1 thread and on 2
+has different weights, while rollouts of one policy are the same). So a bench's rows can be expected
+to match a rerun's to the digit only where these fields match.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+import torch
+
+
+def cpu_model() -> str:
+    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
+    info = Path("/proc/cpuinfo")
+    if info.is_file():
+        for line in info.read_text(errors="replace").splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and value.strip():
+                return value.strip()
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict[str, Any]:
+    """``{"cpu", "cpu_capability", "cores", "torch", "torch_threads", "omp_num_threads"}`` of this process
+    (``--jobs`` workers inherit ``OMP_NUM_THREADS``, so they train on that many threads)."""
+    return {"cpu": cpu_model(), "cpu_capability": torch.backends.cpu.get_cpu_capability(), "cores": os.cpu_count(),
+            "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
+            "omp_num_threads": os.environ.get("OMP_NUM_THREADS")}
