@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -77,3 +78,25 @@ def test_probe_retrain_steps_reproduces_a_round_and_leaves_the_run_alone(tmp_pat
     monkeypatch.setattr(sys, "argv", ["probe_retrain_steps", str(tmp_path / "run"), "--steps", "20", "--out", str(tmp_path / "run")])
     with pytest.raises(SystemExit, match="must not be the run directory"):
         script.main()
+
+
+def test_probe_determinism_redoes_a_round_as_the_run_kept_it(tmp_path, monkeypatch, capsys):
+    script = load_script("probe_determinism")
+    small_run(tmp_path / "run", gate="auto", eval_episodes=2)
+    kept = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
+    res = script.probe(tmp_path / "run", 1, tmp_path / "out", warm=1)  # after other work in this process too
+    assert res["rollouts_same"] == [True, True] and res["weights_same"] and res["kept_md5"] == res["redo_md5"]
+    assert {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()} == kept  # the run is only read
+    # another round-0 policy drives other rollouts; the kept data still trains the kept weights
+    round0 = tmp_path / "run" / "round_000" / "model.safetensors"
+    round0.write_bytes((tmp_path / "run" / "round_001" / "model.safetensors").read_bytes())
+    other = script.probe(tmp_path / "run", 1, tmp_path / "out2")
+    assert not all(other["rollouts_same"]) and other["weights_same"]
+    with pytest.raises(SystemExit, match="round 2 is not a finished round"):
+        script.probe(tmp_path / "run", 2, tmp_path / "out3")
+    monkeypatch.setattr(sys, "argv", ["probe_determinism", str(tmp_path / "run"), "--round", "1", "--out", str(tmp_path / "run")])
+    with pytest.raises(SystemExit, match="must not be the run directory"):
+        script.main()
+    monkeypatch.setattr(sys, "argv", ["probe_determinism", str(tmp_path / "run"), "--round", "1", "--out", str(tmp_path / "o4"), "--threads", "1"])
+    script.main()
+    assert json.loads(capsys.readouterr().out)["torch_threads"] == 1

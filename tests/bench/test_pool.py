@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from ilkit.bench.dagger import REPEAT_STRIDE, BenchConfig, bench_output, repeat_seeds, run_bench
-from ilkit.bench.machine import machine
+from ilkit.bench.machine import cpu_model, machine
 from ilkit.bench.pool import pool
 from ilkit.errors import IlkitError
 
@@ -97,3 +97,13 @@ def test_bench_pool_command_prints_the_table_verdicts_and_one_json_object(benche
     assert "seeds 0, 1000000, 2000000" in text and "(per seed: " in text and plot.stat().st_size > 0
     out = json.loads(subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300, check=True).stdout.splitlines()[-1])
     assert out["rows"] == benches["full"]["rows"] and out["targets"] == benches["full"]["targets"] and out["plot"] == str(plot)
+
+
+def test_cpu_model_names_the_first_processor_with_its_family_and_model(tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC\n\n"
+                    "processor\t: 1\nmodel name\t: Other\n")
+    assert cpu_model(info) == "AMD EPYC (family 25, model 1)"
+    info.write_text("model name\t: Apple M2\n")
+    assert cpu_model(info) == "Apple M2"
+    assert cpu_model(tmp_path / "absent")  # elsewhere: what platform says

@@ -16,15 +16,21 @@ from typing import Any
 import torch
 
 
-def cpu_model() -> str:
-    """The CPU's model name (Linux ``/proc/cpuinfo``), else what ``platform`` says."""
-    info = Path("/proc/cpuinfo")
+def cpu_model(info: Path = Path("/proc/cpuinfo")) -> str:
+    """The CPU's model name with its family and model numbers (Linux ``/proc/cpuinfo``: a VM may name
+    only the vendor's line, e.g. "AMD EPYC (family 25, model 1)"), else what ``platform`` says."""
+    fields: dict[str, str] = {}
     if info.is_file():
         for line in info.read_text(errors="replace").splitlines():
+            if not line.strip():
+                break  # the first processor's block
             key, _, value = line.partition(":")
-            if key.strip() == "model name" and value.strip():
-                return value.strip()
-    return platform.processor() or platform.machine()
+            fields.setdefault(key.strip(), value.strip())
+    name = fields.get("model name")
+    if not name:
+        return platform.processor() or platform.machine()
+    numbers = [f"{label} {fields[key]}" for key, label in (("cpu family", "family"), ("model", "model")) if fields.get(key)]
+    return f"{name} ({', '.join(numbers)})" if numbers else name
 
 
 def machine() -> dict[str, Any]:
