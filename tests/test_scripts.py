@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from ilkit.algos import TrainConfig, train_on_dataset
 
@@ -97,6 +98,8 @@ def test_probe_determinism_redoes_a_round_as_the_run_kept_it(tmp_path, monkeypat
     monkeypatch.setattr(sys, "argv", ["probe_determinism", str(tmp_path / "run"), "--round", "1", "--out", str(tmp_path / "run")])
     with pytest.raises(SystemExit, match="must not be the run directory"):
         script.main()
-    monkeypatch.setattr(sys, "argv", ["probe_determinism", str(tmp_path / "run"), "--round", "1", "--out", str(tmp_path / "o4"), "--threads", "1"])
+    threads = torch.get_num_threads()  # --threads sets it for the whole process: keep this one's
+    monkeypatch.setattr(sys, "argv", ["probe_determinism", str(tmp_path / "run"), "--round", "1", "--out", str(tmp_path / "o4"),
+                                      "--threads", str(threads)])
     script.main()
-    assert json.loads(capsys.readouterr().out)["torch_threads"] == 1
+    assert json.loads(capsys.readouterr().out)["torch_threads"] == threads

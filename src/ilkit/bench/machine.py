@@ -1,9 +1,9 @@
 """What a bench ran on, kept in its ``--json`` output.
 
-Training is bitwise reproducible for a given seed only with the same CPU kernels and the same number
-of torch threads (on the 2-core machine of docs/BENCHMARKS.md a policy trained on 1 thread and on 2
-has different weights, while rollouts of one policy are the same). So a bench's rows can be expected
-to match a rerun's to the digit only where these fields match.
+Training is bitwise reproducible for a given seed only at the same number of torch threads (on the
+2-core machine of docs/BENCHMARKS.md a policy trained on 1 thread and on 2 has different weights,
+while rollouts of one policy are the same) and, we expect, with the same CPU kernels. So a bench's
+rows can be expected to match a rerun's to the digit only where these fields match.
 """
 
 from __future__ import annotations
