@@ -25,18 +25,15 @@ import torch
 
 from ilkit.algos.corrections import buffers
 from ilkit.algos.dagger import DaggerRun
-from ilkit.algos.dagger_config import beta_schedule
 from ilkit.execute.rollout import run_episodes
 from ilkit.policies.checkpoint import load_policy
 
 
 def rollouts(run: DaggerRun, k: int) -> list[Any]:
     """Round ``k``'s rollouts redone from the kept round k-1 policy (nothing is written)."""
-    cfg = run.cfg
-    seeds = [cfg.seed + 100_000 + k * 10_000 + j for j in range(cfg.episodes_per_round)]
-    beta = None if cfg.gate != "none" else beta_schedule(cfg.beta)(k)
+    beta, seeds = run.rollout_plan(k)
     prev = load_policy(run.root / f"round_{k - 1:03d}")
-    return run_episodes(run._rollout_env, run._agents(prev, beta), seeds, num_envs=cfg.num_envs)
+    return run_episodes(run._rollout_env, run._agents(prev, beta), seeds, num_envs=run.cfg.num_envs)
 
 
 def probe(run_dir: Path, k: int, out: Path, warm: int | None = None) -> dict[str, Any]:

@@ -193,6 +193,12 @@ class DaggerRun:
             save_policy(policy, self.root, extra=extra)
         return policy
 
+    def rollout_plan(self, r: int) -> tuple[float | None, list[int]]:
+        """Round ``r``'s (r >= 1) beta (None: gated, the learner drives and the gate decides) and rollout env seeds."""
+        cfg = self.cfg
+        beta = None if cfg.gate != "none" else beta_schedule(cfg.beta)(r)
+        return beta, [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.episodes_per_round)]
+
     def new_gate(self) -> AutoGate:
         """A fresh gate of this run's settings (one per rollout env)."""
         cfg = self.cfg
@@ -251,7 +257,6 @@ class DaggerRun:
         demos = self.demos()
         corr, roll = buffers(self.root, self.info)
         rows = self.finished_rounds()
-        schedule = beta_schedule(cfg.beta)
         for r in range(len(rows), cfg.rounds + 1):
             prev = load_policy(self.root / f"round_{r - 1:03d}") if r > 0 else None
             round_stats: list[dict[str, Any]] = []
@@ -266,8 +271,7 @@ class DaggerRun:
                 data = self.training_steps(demos, corr, roll, 0)
                 policy = self.fit(data, None, 0)
             else:
-                beta = None if cfg.gate != "none" else schedule(r)
-                seeds = [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.episodes_per_round)]
+                beta, seeds = self.rollout_plan(r)
                 done = {t["rollout_seed"]: t for t in self.committed(roll, r) if t["round"] == r}
                 round_stats = [done[s] for s in seeds if s in done]
                 todo = [s for s in seeds if s not in done]
