@@ -225,6 +225,7 @@ def dagger(
     tau: float = typer.Option(0.3, "--tau", help="Action deviation that counts as disagreement / makes the auto gate take over."),
     recover_steps: int = typer.Option(5, "--recover-steps", help="Auto gate: safe, agreeing steps before handing back."),
     gate_window: int = typer.Option(1, "--gate-window", help="Auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
+    gate_deviation: str = typer.Option("action", "--gate-deviation", help="Auto gate: action (|a_learner - a_expert|) or regret (the expert's own score gap between its choice and the learner's; discrete experts with scores, e.g. lunarlander)."),
     risk: str = typer.Option("env", "--risk", help="Auto gate: env (also take over when the env's risk predicate fires) or none."),
     pre_steps: int = typer.Option(5, "--pre-steps", help="Learner steps before an intervention tagged pre_intervention."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each learner rollout after N steps (default: the env's limit; evaluation is never cut)."),
@@ -262,7 +263,7 @@ def dagger(
         cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
                            data=str(data) if data else None, init_run=str(init) if init else None,
                            episodes_per_round=episodes_per_round, beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps,
-                           sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, gate_window=gate_window, risk=risk, pre_steps=pre_steps,
+                           sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, gate_window=gate_window, gate_deviation=gate_deviation, risk=risk, pre_steps=pre_steps,
                            rollout_steps=rollout_steps, steps=steps, train_seeds=train_seeds, batch_size=batch_size, hidden=hidden, depth=depth,
                            chunk=chunk, obs_dims=parse_obs_dims(obs_dims),
                            eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))

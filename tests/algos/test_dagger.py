@@ -339,6 +339,27 @@ def test_risk_none_leaves_the_gate_only_the_action_deviation(tmp_path):
     assert off.risk is None
 
 
+def test_gate_deviation_regret_reaches_the_rollout_gates_and_is_saved(tmp_path):
+    # lunarlander's heuristic scores its four choices; no choice of a 20-step learner gives up 1e6 of
+    # them, so the regret gate never takes over, where the action gate at the same tau does at once.
+    tiny = {**TINY, "env_kwargs": {}, "eval_episodes": 1, "rollout_steps": 40}
+    rows = {}
+    for dev, tau in (("action", 0.3), ("regret", 1e6)):
+        cfg = DaggerConfig(env="lunarlander", policy="categorical", gate="auto", tau=tau, gate_deviation=dev, demos=1, rounds=1,
+                           episodes_per_round=1, **tiny)
+        run = DaggerRun(cfg, tmp_path / dev)
+        assert (run.deviation is None) == (dev == "action")
+        rows[dev] = run.run()
+        assert json.loads((tmp_path / dev / "dagger.json").read_text())["gate_deviation"] == dev
+    assert rows["action"][-1]["correction_labels"] > 0
+    assert rows["regret"][-1]["correction_labels"] == rows["regret"][-1]["expert_steps"] == 0 and rows["regret"][-1]["rollout_steps"] == 40
+    with pytest.raises(IlkitError, match="--gate-deviation 'score': use action or regret"):
+        DaggerConfig(env="lunarlander", gate="auto", gate_deviation="score")
+    for env, kw in (("track", TINY), ("lunarlander-continuous", tiny)):  # Box actions: nothing to score
+        with pytest.raises(IlkitError, match="regret scores discrete choices"):
+            DaggerRun(DaggerConfig(env=env, gate="auto", gate_deviation="regret", demos=1, **kw), tmp_path / "bad")
+
+
 def test_gate_window_reaches_the_rollout_gates_and_is_saved(tmp_path):
     # A learner trained for 20 steps deviates by more than tau 0.01 from the start: window 1 takes over.
     # A window far longer than the 15-step episode never averages above 0.01 (steps before the episode

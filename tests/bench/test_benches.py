@@ -84,6 +84,9 @@ def test_bench_dagger_resume_reuses_the_workdir_and_extends_its_runs(tmp_path, m
     assert [r["round"] for r in hg] == list(range(cfg.rounds + 2))
     assert hg[: cfg.rounds + 1] == [r for r in first if r["method"] == "hg-dagger"] and kept.stat().st_mtime_ns == stamp
     assert [r for r in rows if r["method"] == "bc"][0] == [r for r in first if r["method"] == "bc"][0]
+    saved = json.loads((w / "bench.json").read_text())
+    saved.pop("gate_deviation")  # a workdir kept before the setting existed ran the action gate
+    (w / "bench.json").write_text(json.dumps(saved))
     again, _, _ = run_bench(["track"], cfg, w, resume=True)  # fewer rounds than the kept run: cut, nothing trained
     assert again == first and fits == [4]
     assert json.loads((w / "bench.json").read_text())["rounds"] == cfg.rounds
@@ -159,8 +162,8 @@ def test_bench_dagger_methods_rollout_cap_beta_retrain_risk_and_gate(tmp_path):
     assert (saved["gate_window"], saved["recover_steps"]) == (3, 2)
     assert [json.loads(x)["beta"] for x in (run / "rounds.jsonl").read_text().splitlines()] == [None, 0.5]
     for bad in (dict(methods=("bc",)), dict(methods=()), dict(rollout_steps=0), dict(beta="constant:2"), dict(retrain="warm"),
-                dict(finetune_steps=5), dict(risk="always"), dict(recover_steps=0)):
-        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps|--risk|--recover-steps"):
+                dict(finetune_steps=5), dict(risk="always"), dict(recover_steps=0), dict(gate_deviation="score")):
+        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps|--risk|--recover-steps|--gate-deviation"):
             BenchConfig(**bad)
 
 

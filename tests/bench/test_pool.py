@@ -62,6 +62,11 @@ def test_pool_refuses_benches_that_are_not_alike_with_one_line_errors(benches):
     other = edited(benches, "steps.json", lambda o: o["config"].update(steps=21))
     with pytest.raises(IlkitError, match=r"differ in --steps: 20 and 21"):
         pool([b, other])
+    older = edited(benches, "older.json", lambda o: o["config"].pop("gate_deviation"))  # kept before the setting existed
+    assert pool([older, b])["rows"] == pool([benches["a"], b])["rows"]
+    regret = edited(benches, "regret.json", lambda o: o["config"].update(gate_deviation="regret"))
+    with pytest.raises(IlkitError, match=r"differ in --gate-deviation: 'action' and 'regret'"):
+        pool([older, regret])
     short = edited(benches, "short.json", lambda o: o["rows"].pop())
     with pytest.raises(IlkitError, match=r"has 6 rows, .*short.json 5 \(pool benches with the same --bc-demos"):
         pool([b, short])

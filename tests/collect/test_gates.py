@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ilkit.collect.gates import AutoGate, Gate, action_deviation, make_gate
+from ilkit.collect.gates import AutoGate, Gate, action_deviation, make_gate, regret_deviation
 from ilkit.envs.fork import fork_risk
 from ilkit.errors import IlkitError
 
@@ -60,6 +60,32 @@ def test_a_window_takes_over_on_sustained_disagreement_only():
     assert AutoGate(tau=0.5, discrete=True).update(np.zeros(1), np.array([1]), np.array([0]))  # window 1: one step decides
     with pytest.raises(IlkitError, match="window"):
         AutoGate(tau=0.5, window=0)
+
+
+class ScoredExpert:
+    """Scores read from the observation: obs = the four choices' scores."""
+
+    name = "scored"
+
+    def action_scores(self, obs):
+        return np.asarray(obs, np.float64)
+
+
+def test_a_regret_gate_lets_choices_the_expert_barely_prefers_pass():
+    dev = regret_deviation(ScoredExpert())
+    scores = np.array([0.05, 0.06, 0.5, -0.06])  # the expert fires the main engine (2); noop is nearly as good as left
+    assert dev(scores, np.array([2]), np.array([2])) == 0.0
+    assert dev(scores, np.array([0]), np.array([2])) == pytest.approx(0.45)
+    g = AutoGate(tau=0.05, recover_steps=2, discrete=True, deviation=dev)
+    near = np.array([0.05, 0.07, 0.0, -0.07])  # expert: left (1); noop gives up 0.02
+    far = np.array([0.05, 0.3, 0.0, -0.3])  # expert: left; noop gives up 0.25, right 0.6
+    # differs harmlessly, then costly twice (take-over); agrees, then differs harmlessly: 2 recovered steps
+    steps = [(near, 0), (far, 0), (far, 3), (far, 1), (near, 0), (near, 0)]
+    assert [g.update(o, np.array([a]), np.array([1])) for o, a in steps] == [False, True, True, True, False, False]
+    assert AutoGate(tau=0.05, discrete=True).update(near, np.array([0]), np.array([1]))  # the action gate takes over
+    assert make_gate("auto", tau=0.05, risk=None, discrete=True, deviation=dev).deviation is dev
+    with pytest.raises(IlkitError, match="has no action_scores"):
+        regret_deviation(object())
 
 
 def test_human_gate_says_no_device_in_one_line():

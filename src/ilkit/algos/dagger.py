@@ -34,7 +34,7 @@ import torch
 from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
 from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query  # re-exported: the run's API
-from ilkit.collect.gates import AutoGate, action_deviations, make_gate
+from ilkit.collect.gates import AutoGate, action_deviations, make_gate, regret_deviation
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
@@ -65,6 +65,9 @@ class DaggerRun:
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
         expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
         self.interface = getattr(expert, "interface", "scripted")
+        if config.gate_deviation == "regret" and not self.discrete:
+            raise IlkitError(f"--gate-deviation regret: {config.env} has {probe.action_space} actions; regret scores discrete choices")
+        self.deviation = regret_deviation(expert) if config.gate_deviation == "regret" else None
         if config.gate != "none":  # a human gate or a bad gate setting fails here, before any work, in one line
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
@@ -203,7 +206,7 @@ class DaggerRun:
         """A fresh gate of this run's settings (one per rollout env)."""
         cfg = self.cfg
         return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
-                         window=cfg.gate_window)
+                         window=cfg.gate_window, deviation=self.deviation)
 
     def query_ensemble(self, round_index: int) -> Ensemble | None:
         """Round ``round_index``'s policies as one deterministic ensemble, when ``query`` asks for one."""

@@ -7,6 +7,7 @@ import json
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
+from ilkit.collect.gates import DEVIATIONS
 from ilkit.data.samplers import make_sampler
 from ilkit.errors import IlkitError
 
@@ -112,6 +113,11 @@ class DaggerConfig:
     gate_window: int = 1
     """Auto gate: steps over which the learner's deviation is averaged before it is compared with ``tau``
     (1: every step on its own; see ``ilkit.collect.gates.AutoGate``)."""
+    gate_deviation: str = "action"
+    """Auto gate: how a step's learner proposal is compared with the expert's. ``action``: ``||a_learner -
+    a_expert||`` (discrete: 1 when the choices differ); ``regret``: the expert's own score gap between its
+    choice and the learner's (discrete experts with ``action_scores``, e.g. lunarlander's heuristic), so
+    ``tau`` is in the expert's score units. The per-round ``disagreement`` is ``action``'s either way."""
     risk: str = "env"
     """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
     action deviation."""
@@ -152,6 +158,8 @@ class DaggerConfig:
             raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
         if self.train_seeds < 1:
             raise IlkitError(f"--train-seeds must be >= 1, got {self.train_seeds}")
+        if self.gate_deviation not in DEVIATIONS:
+            raise IlkitError(f"--gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
         if self.gate_window < 1:
             raise IlkitError(f"--gate-window must be >= 1, got {self.gate_window}")
         if self.rollout_steps is not None and self.rollout_steps < 1:

@@ -106,6 +106,7 @@ def bench_dagger(
     risk: str = typer.Option("env", "--risk", help="HG-DAgger auto gate: env (also take over when the env's risk predicate fires) or none."),
     gate_window: int = typer.Option(1, "--gate-window", help="HG-DAgger auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
     recover_steps: int = typer.Option(5, "--recover-steps", help="HG-DAgger auto gate: safe, agreeing steps before handing back."),
+    gate_deviation: str = typer.Option("action", "--gate-deviation", help="HG-DAgger auto gate: action (|a_learner - a_expert|) or regret (the expert's score gap; lunarlander)."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each DAgger / HG-DAgger learner rollout after N steps."),
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
@@ -133,7 +134,7 @@ def bench_dagger(
     settings = dict(
         seed=seed, policy=policy, bc_demos=parse_list(bc_demos, int, "--bc-demos"), init_demos=init_demos, rounds=rounds, per_round=per_round,
         steps=steps, hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk,
-        gate_window=gate_window, recover_steps=recover_steps, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
+        gate_window=gate_window, recover_steps=recover_steps, gate_deviation=gate_deviation, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
         methods=parse_list(methods, str, "--methods"), samplers=split_specs(samplers), beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
         repeats=repeats, refine_bc=refine_bc)
     if quick:  # the smoke sizes, with every option given on the command line on top

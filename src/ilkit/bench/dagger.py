@@ -36,6 +36,7 @@ from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_sche
 from ilkit.bench.machine import machine
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
+from ilkit.collect.gates import DEVIATIONS
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
@@ -52,6 +53,8 @@ SEED_SET = ("seed", "repeats")
 """BenchConfig fields a ``resume`` may also change where the workdir holds one folder per seed (``repeats``
 > 1 before and now): to a subset of its seeds (e.g. three of nine: their mean and verdicts), or to more
 repeats from the same first seed (the new seeds are run, the kept ones reused)."""
+ADDED_SETTINGS = {"gate_deviation": "action"}
+"""BenchConfig fields added after benches were kept, with the value an older bench.json (which lacks them) ran."""
 REPEAT_STRIDE = 1_000_000
 """Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
 ..., rollouts from s + 100000 + ...), so repeats are spaced apart to be independent."""
@@ -81,6 +84,9 @@ class BenchConfig:
     """HG-DAgger's auto gate: steps its deviation is averaged over before the comparison with ``tau``."""
     recover_steps: int = 5
     """HG-DAgger's auto gate: safe, agreeing expert steps before it hands back (``ilkit dagger --recover-steps``)."""
+    gate_deviation: str = "action"
+    """HG-DAgger's auto gate: ``action`` (``||a_learner - a_expert||``) or ``regret`` (the expert's score gap,
+    ``ilkit dagger --gate-deviation``)."""
     rollout_steps: int | None = None
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
@@ -117,6 +123,8 @@ class BenchConfig:
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
         bad += [f"--gate-window {self.gate_window}"] if self.gate_window < 1 else []
         bad += [f"--recover-steps {self.recover_steps}"] if self.recover_steps < 1 else []
+        if self.gate_deviation not in DEVIATIONS:
+            raise IlkitError(f"bench dagger: --gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
         beta_schedule(self.beta)
         if "dagger" in self.methods:
@@ -185,7 +193,7 @@ def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
             dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
                                 beta=cfg.beta, query=cfg.query if method == "dagger" else "all", retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk,
+                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk, gate_deviation=cfg.gate_deviation,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in interactive_rows(dcfg, root / f"{method}-{folder_name(sampler)}"):
@@ -351,7 +359,7 @@ def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> BenchConfig
     if not isinstance(saved, dict):
         raise IlkitError(f"bench dagger --resume: {path} must hold a JSON object")
     for k, want in config_json(cfg).items():
-        if k not in RESUMABLE + SEED_SET and saved.get(k) != want:
+        if k not in RESUMABLE + SEED_SET and saved.get(k, ADDED_SETTINGS.get(k)) != want:
             flag = "--" + k.replace("_", "-")
             raise IlkitError(f"bench dagger --resume: {path} has {k} = {saved.get(k)!r}, this run {flag} {want!r} "
                              f"(only {', '.join('--' + r.replace('_', '-') for r in RESUMABLE)} may change, and "

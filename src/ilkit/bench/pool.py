@@ -19,7 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ilkit.bench.dagger import RESUMABLE, SEED_SET
+from ilkit.bench.dagger import ADDED_SETTINGS, RESUMABLE, SEED_SET
 from ilkit.bench.verdicts import EXPERT, PER_POINT, mean_rows, verdicts, with_seed_verdicts
 from ilkit.errors import IlkitError
 
@@ -75,9 +75,9 @@ def check_alike(first: dict[str, Any], other: dict[str, Any], a: Path, b: Path) 
     """One-line errors unless ``other`` ran with ``first``'s settings (seeds aside) on ``first``'s grid."""
     skip = SEED_SET + RESUMABLE  # the grid check below covers the resumable ones
     for k in sorted(set(first["config"]) | set(other["config"])):
-        if k not in skip and first["config"].get(k) != other["config"].get(k):
-            raise IlkitError(f"bench pool: {a} and {b} differ in --{k.replace('_', '-')}: "
-                             f"{first['config'].get(k)!r} and {other['config'].get(k)!r}")
+        x, y = (c["config"].get(k, ADDED_SETTINGS.get(k)) for c in (first, other))
+        if k not in skip and x != y:
+            raise IlkitError(f"bench pool: {a} and {b} differ in --{k.replace('_', '-')}: {x!r} and {y!r}")
     places = [[tuple(r.get(k) for k in SHARED) for r in x["rows"]] for x in (first, other)]
     for i, (p, q) in enumerate(zip(*places)):
         if p != q:

@@ -19,6 +19,9 @@ import numpy as np
 from ilkit.errors import IlkitError
 
 RiskPredicate = Callable[[np.ndarray], bool]
+Deviation = Callable[[np.ndarray, np.ndarray, np.ndarray], float]
+"""(obs, learner_action, expert_action) -> how far the learner's proposal is from the expert's at obs."""
+DEVIATIONS = ("action", "regret")
 
 
 @runtime_checkable
@@ -44,6 +47,23 @@ def action_deviation(learner_action: Any, expert_action: Any, discrete: bool = F
     return float(action_deviations(np.asarray(learner_action)[None], np.asarray(expert_action)[None], discrete)[0])
 
 
+def regret_deviation(expert: Any) -> Deviation:
+    """The expert's own measure of a discrete choice: ``scores[a_expert] - scores[a_learner]`` (>= 0).
+
+    ``expert.action_scores(obs)`` gives its preference for each choice, its action being the argmax
+    (Gymnasium's LunarLander heuristic has one). A differing choice the expert barely prefers scores
+    near 0, so a gate on this deviation lets harmless disagreements pass and takes over on costly ones."""
+    if not callable(getattr(expert, "action_scores", None)):
+        raise IlkitError(f"--gate-deviation regret: expert {getattr(expert, 'name', expert)!r} has no action_scores "
+                         "(a discrete expert's preference per choice); use --gate-deviation action")
+
+    def deviation(obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> float:
+        scores = np.asarray(expert.action_scores(obs), np.float64)
+        return float(scores[int(np.asarray(expert_action).reshape(-1)[0])] - scores[int(np.asarray(learner_action).reshape(-1)[0])])
+
+    return deviation
+
+
 class AutoGate:
     """A simulated supervisor: takes over on a large deviation or a risky state, hands back once recovered.
 
@@ -56,10 +76,11 @@ class AutoGate:
     ``window`` 1 that is one step's ``||a_learner - a_expert|| > tau``. A longer window is a supervisor
     who reacts to sustained disagreement rather than to one step: with discrete actions, where a step's
     deviation is 0 or 1, ``window`` 5 and ``tau`` 0.5 take over when 3 of the last 5 choices differ.
+    ``deviation`` replaces the step's measure (default ``action_deviation``), e.g. ``regret_deviation``.
     """
 
     def __init__(self, tau: float, risk: RiskPredicate | None = None, recover_steps: int = 5, discrete: bool = False,
-                 window: int = 1) -> None:
+                 window: int = 1, deviation: Deviation | None = None) -> None:
         if tau < 0:
             raise IlkitError(f"gate tau must be >= 0, got {tau}")
         if recover_steps < 1:
@@ -67,6 +88,7 @@ class AutoGate:
         if window < 1:
             raise IlkitError(f"gate window must be >= 1, got {window}")
         self.tau, self.risk, self.recover_steps, self.discrete, self.window = float(tau), risk, int(recover_steps), discrete, int(window)
+        self.deviation = deviation or (lambda obs, la, ea: action_deviation(la, ea, discrete))
         self.reset()
 
     def reset(self) -> None:
@@ -75,7 +97,7 @@ class AutoGate:
         self.recent: deque[float] = deque(maxlen=self.window)
 
     def update(self, obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> bool:
-        self.recent.append(action_deviation(learner_action, expert_action, self.discrete))
+        self.recent.append(self.deviation(np.asarray(obs), learner_action, expert_action))
         deviates = sum(self.recent) / self.window > self.tau
         risky = bool(self.risk(np.asarray(obs))) if self.risk is not None else False
         if not self.active:
@@ -89,10 +111,10 @@ class AutoGate:
 
 
 def make_gate(spec: str, *, tau: float, risk: RiskPredicate | None, recover_steps: int = 5, discrete: bool = False,
-              window: int = 1) -> AutoGate:
+              window: int = 1, deviation: Deviation | None = None) -> AutoGate:
     """``auto`` -> AutoGate; ``human`` needs a teleop device, which does not exist yet (one-line error)."""
     if spec == "auto":
-        return AutoGate(tau, risk, recover_steps, discrete, window)
+        return AutoGate(tau, risk, recover_steps, discrete, window, deviation)
     if spec == "human":
         raise IlkitError("--gate human needs a teleop device, and none is available yet (use --gate auto, or --gate none for DAgger)")
     raise IlkitError(f"--gate {spec!r}: use none, auto or human")

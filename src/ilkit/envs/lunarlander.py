@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilkit.envs.optional import require
+from ilkit.errors import IlkitError
 
 SOLVED_RETURN = 200.0
 
@@ -65,3 +66,22 @@ class LunarLanderExpert:
     def act(self, obs: np.ndarray) -> Any:
         action = self._heuristic(self._shim, np.asarray(obs, dtype=np.float64))
         return np.asarray(action, np.float32) if self.continuous else int(action)
+
+    def action_scores(self, obs: np.ndarray) -> np.ndarray:
+        """The discrete heuristic's preference for each choice (noop, left, main, right); ``act`` is the argmax.
+
+        The heuristic computes an attitude and a hover correction, then fires the main engine when the
+        hover correction exceeds both the attitude correction's size and 0.05, else a side engine when
+        the attitude correction exceeds 0.05, else nothing. That is the argmax of (0.05, angle_todo,
+        hover_todo, -angle_todo), so ``scores[a_expert] - scores[a]`` says how much weaker the reason
+        for choice ``a`` is (``--gate-deviation regret``). The formula is Gymnasium's ``heuristic``;
+        a test checks that the argmax matches it."""
+        if self.continuous:
+            raise IlkitError("action_scores: lunarlander-continuous has Box actions, not choices to score")
+        s = np.asarray(obs, dtype=np.float64).reshape(-1)
+        angle_targ = float(np.clip(s[0] * 0.5 + s[2] * 1.0, -0.4, 0.4))
+        angle_todo = (angle_targ - s[4]) * 0.5 - s[5] * 1.0
+        hover_todo = (0.55 * abs(s[0]) - s[1]) * 0.5 - s[3] * 0.5
+        if s[6] or s[7]:  # legs have contact: only slow the fall
+            angle_todo, hover_todo = 0.0, -s[3] * 0.5
+        return np.array([0.05, angle_todo, hover_todo, -angle_todo])
