@@ -103,3 +103,20 @@ def test_probe_determinism_redoes_a_round_as_the_run_kept_it(tmp_path, monkeypat
                                       "--threads", str(threads)])
     script.main()
     assert json.loads(capsys.readouterr().out)["torch_threads"] == threads
+
+
+def test_probe_regret_scores_each_rollout_state_by_the_experts_own_scores(tmp_path, monkeypatch, capsys):
+    from ilkit.algos.dagger import DaggerConfig, DaggerRun
+
+    script = load_script("probe_regret")
+    cfg = DaggerConfig(env="lunarlander", policy="categorical", gate="auto", demos=1, rounds=1, episodes_per_round=1, rollout_steps=40,
+                       steps=20, batch_size=32, hidden=16, depth=1, eval_episodes=1, num_envs=1)
+    row = DaggerRun(cfg, tmp_path / "run").run()[1]
+    [r] = script.rounds_table(tmp_path / "run", [-1.0, 0.0, 1e6])
+    assert r["round"] == 1 and r["states"] == row["rollout_steps"] == 40 and r["expert_steps"] == row["expert_steps"] > 0
+    assert r["differ"] == row["rollout_disagreement"] > 0  # the action gate's tau 0.3 counts every differing choice
+    assert r["regret_above"][-1.0] == 1.0 and r["regret_above"][1e6] == 0.0
+    assert r["regret_above"][0.0] == r["differ"]  # the expert's choice is its scores' argmax: every differing choice loses some
+    monkeypatch.setattr(sys, "argv", ["probe_regret", str(tmp_path / "run"), "--taus", "0.05"])
+    script.main()
+    assert capsys.readouterr().out.splitlines()[0] == "round  states  differ  regret>0.05  expert_steps"
