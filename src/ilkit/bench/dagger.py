@@ -359,9 +359,10 @@ def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> BenchConfig
     if not isinstance(saved, dict):
         raise IlkitError(f"bench dagger --resume: {path} must hold a JSON object")
     for k, want in config_json(cfg).items():
-        if k not in RESUMABLE + SEED_SET and saved.get(k, ADDED_SETTINGS.get(k)) != want:
+        have = saved.get(k, ADDED_SETTINGS.get(k))
+        if k not in RESUMABLE + SEED_SET and have != want:
             flag = "--" + k.replace("_", "-")
-            raise IlkitError(f"bench dagger --resume: {path} has {k} = {saved.get(k)!r}, this run {flag} {want!r} "
+            raise IlkitError(f"bench dagger --resume: {path} has {k} = {have!r}, this run {flag} {want!r} "
                              f"(only {', '.join('--' + r.replace('_', '-') for r in RESUMABLE)} may change, and "
                              "--seed / --repeats within a workdir of repeats)")
     return check_seed_set(cfg, saved.get("seed"), saved.get("repeats"), path)

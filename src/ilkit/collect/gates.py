@@ -52,7 +52,8 @@ def regret_deviation(expert: Any) -> Deviation:
 
     ``expert.action_scores(obs)`` gives its preference for each choice, its action being the argmax
     (Gymnasium's LunarLander heuristic has one). A differing choice the expert barely prefers scores
-    near 0, so a gate on this deviation lets harmless disagreements pass and takes over on costly ones."""
+    near 0, so a gate on this deviation lets harmless disagreements pass and takes over on costly ones.
+    The scores must depend on the observation alone: one expert scores for every rollout env's gate."""
     if not callable(getattr(expert, "action_scores", None)):
         raise IlkitError(f"--gate-deviation regret: expert {getattr(expert, 'name', expert)!r} has no action_scores "
                          "(a discrete expert's preference per choice); use --gate-deviation action")
