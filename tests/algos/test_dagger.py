@@ -377,3 +377,11 @@ def test_gate_window_reaches_the_rollout_gates_and_is_saved(tmp_path):
     with pytest.raises(IlkitError, match="recover_steps must be >= 1"):
         DaggerRun(DaggerConfig(env="track", gate="auto", recover_steps=0, demos=1, rounds=1, **TINY), tmp_path / "bad")
     assert not (tmp_path / "bad" / "demos").exists()
+
+
+def test_a_run_another_process_is_writing_is_refused_in_one_line(tmp_path, lock_holder):
+    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=1, **TINY)
+    holder = lock_holder(tmp_path / "run")
+    with pytest.raises(IlkitError, match=rf"DAgger run .*run is in use by another process \(pid {holder.pid}\)"):
+        DaggerRun(cfg, tmp_path / "run").run()
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [".lock"]  # nothing written

@@ -1,6 +1,10 @@
 """Bench helpers: exponent fits, env filtering, and smoke runs of bench compounding and bench dagger."""
 
 import json
+import os
+import subprocess
+import sys
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -248,3 +252,47 @@ def test_bench_dagger_plot_shows_every_env_and_each_points_figures(tmp_path):
     assert each_figure(rows[3], "mean_return") == [(50, -30.0), (50, -10.0)] and each_figure(rows[4], "mean_return") == [(60, 40.0)]
     path = save_plot(rows, verdicts(rows), tmp_path / "figs" / "dagger.png")
     assert path.is_file() and path.stat().st_size > 10_000
+
+
+def _children(pid: int) -> list[int]:
+    """The live processes whose parent is ``pid`` and that run a multiprocessing worker (Linux /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = open(f"/proc/{entry}/stat").read()
+                cmd = open(f"/proc/{entry}/cmdline", "rb").read()
+            except OSError:
+                continue
+            fields = stat.rsplit(")", 1)[1].split()
+            if int(fields[1]) == pid and fields[0] != "Z" and b"spawn_main" in cmd:
+                out.append(int(entry))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_bench_workers_end_when_the_bench_is_killed():
+    code = "from ilkit.bench.dagger import in_workers\nimport time\nin_workers(time.sleep, [(120,), (120,)], 2)"
+    bench = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        deadline = time.time() + 60
+        while len(workers := _children(bench.pid)) < 2 and time.time() < deadline:
+            time.sleep(0.2)
+        assert len(workers) == 2
+    finally:
+        bench.kill()
+        bench.wait()
+    deadline = time.time() + 20
+    while any(_alive(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.2)
+    left = [w for w in workers if _alive(w)]
+    for w in left:  # do not leave them running if the test fails
+        os.kill(w, 9)
+    assert not left

@@ -240,3 +240,48 @@ def test_killed_writer_loses_at_most_the_episode_in_progress(tmp_path):
         assert ep.meta.seed == i and np.all(ep.obs == i) and len(ep) == 2000
     ds.add_episode(np.zeros((3, 64), np.float32), np.zeros((3, 8), np.float32))
     assert len(Dataset(root)) == len(ds)
+
+
+def test_two_writer_objects_take_turns_without_sharing_an_index(tmp_path):
+    first = Dataset.create(tmp_path / "d", make_info())
+    second = Dataset(tmp_path / "d")  # opened before the first wrote anything
+    for i in range(3):
+        first.add_episode(*episode(4, seed=2 * i), seed=2 * i)
+        second.add_episode(*episode(5, seed=2 * i + 1), seed=2 * i + 1)
+    again = Dataset(tmp_path / "d")
+    assert [m.index for m in again.episodes] == list(range(6)) and again.problems == []
+    for i in range(6):
+        np.testing.assert_array_equal(again.load_episode(i).obs, episode(4 + i % 2, seed=i)[0])
+
+
+APPENDER = textwrap.dedent(
+    """
+    import sys, numpy as np
+    from ilkit.data import Dataset
+    ds = Dataset(sys.argv[1])
+    me = int(sys.argv[2])
+    print("ready", flush=True)
+    sys.stdin.readline()  # both start appending together
+    for i in range(25):
+        ds.add_episode(np.full((50, 3), me, np.float32), np.full((50, 2), i, np.float32), seed=1000 * me + i)
+    """
+)
+
+
+def test_two_processes_appending_at_once_keep_every_episode(tmp_path):
+    Dataset.create(tmp_path / "d", make_info())
+    procs = [subprocess.Popen([sys.executable, "-c", APPENDER, str(tmp_path / "d"), str(me)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True) for me in (1, 2)]
+    assert [p.stdout.readline().strip() for p in procs] == ["ready", "ready"]  # both opened the empty dataset
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    assert [p.wait(timeout=120) for p in procs] == [0, 0]
+    ds = Dataset(tmp_path / "d")
+    assert len(ds) == 50 and ds.problems == []
+    for me in (1, 2):  # each writer's episodes, in its own order, with their own data
+        mine = [m for m in ds.episodes if m.seed // 1000 == me]
+        assert [m.seed % 1000 for m in mine] == list(range(25))
+        for m in mine:
+            ep = ds.load_episode(m.index)
+            assert np.all(ep.obs == me) and np.all(ep.action == m.seed % 1000)

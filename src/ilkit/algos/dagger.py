@@ -12,6 +12,7 @@ A run directory holds everything a round needs, written crash-safely::
     RUNDIR/round_NNN/        the policy trained in round N (RUNDIR itself holds the latest)
     RUNDIR/rounds.jsonl      one line per finished round (the commit point of a round); rounds.csv
     RUNDIR/success_vs_labels.png
+    RUNDIR/.lock             held by the process writing the run (``ilkit.data.lock``)
 
 Round 0 trains on the demonstrations. Round i >= 1 rolls out the previous round's policy mixed with
 the expert (beta_i) or gated by a supervisor, adds the labels (DAgger: at every visited state, or with
@@ -38,6 +39,7 @@ from ilkit.collect.gates import AutoGate, action_deviations, make_gate, regret_d
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
+from ilkit.data.lock import holding
 from ilkit.data.schema import ACTION, OBS, DatasetInfo
 from ilkit.data.samplers import make_sampler
 from ilkit.data.windows import Windows
@@ -251,7 +253,12 @@ class DaggerRun:
 
     # ---- the loop ----
     def run(self, progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
-        """Runs (or continues) rounds 0..cfg.rounds; returns the round rows."""
+        """Runs (or continues) rounds 0..cfg.rounds; returns the round rows. The run directory's writer lock
+        is held throughout: a second process on it stops at once with a one-line error."""
+        with holding(self.root, "DAgger run"):
+            return self._run(progress)
+
+    def _run(self, progress: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
         cfg = self.cfg
         self.root.mkdir(parents=True, exist_ok=True)
         saved = self.root / "dagger.json"

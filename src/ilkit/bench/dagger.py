@@ -13,7 +13,8 @@ Each env's curves are judged against BC's (``ilkit.bench.verdicts``): the target
 expert's success with at most half the labels BC needs.
 
 A kept ``workdir`` holds ``bench.json`` (the config), per env (per seed with repeats) ``demos/``,
-``init/``, ``bc_rows.jsonl`` (each BC point as it is measured) and one DAgger run per curve. With
+``init/``, ``bc_rows.jsonl`` (each BC point as it is measured), one DAgger run per curve and ``.lock``
+(held by the process working there: ``ilkit.data.lock``). With
 ``resume`` the bench reuses them: it collects only the demos it lacks, trains only the BC points it
 lacks, and extends each run to ``rounds`` (``RESUMABLE`` and ``SEED_SET`` name the settings that may
 change: a resume with ``--seed S --repeats 3`` on a nine-seed workdir gives those three seeds' rows).
@@ -23,7 +24,10 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import re
+import signal
+import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
@@ -40,6 +44,7 @@ from ilkit.collect.gates import DEVIATIONS
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
+from ilkit.data.lock import holding
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
@@ -181,7 +186,14 @@ def env_view(env: str, cfg: BenchConfig) -> tuple[dict[str, Any], list[int] | No
 
 
 def run_env(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
-    """All rows for one env."""
+    """All rows for one env (of one seed), with ``root``'s writer lock held: a second bench (or a worker
+    a killed bench left running) on the same folder stops with a one-line error instead of interleaving."""
+    with holding(root, "bench dagger folder"):
+        return env_rows(env, cfg, root)
+
+
+def env_rows(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
+    """``run_env``'s rows: the expert, BC's grid, then each interactive method and sampler."""
     kw, obs_dims = env_view(env, cfg)
     common = expert_and_demos(env, cfg, root)
     rows = [bc_row(env, cfg, root, n, common) for n in cfg.bc_demos]
@@ -226,6 +238,12 @@ def ensure_demos(env: str, path: Path, n: int, seed: int, kw: dict[str, Any]) ->
 def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any]) -> dict[str, Any]:
     """BC trained on the first ``n`` demos of ``root/demos`` (``cfg.train_seeds`` policies), evaluated; the
     row is appended to ``root/bc_rows.jsonl``, and a row for ``n`` already there is returned as it is."""
+    with holding(root, "bench dagger folder"):
+        return measured_bc_row(env, cfg, root, n, common)
+
+
+def measured_bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any]) -> dict[str, Any]:
+    """``bc_row``'s work, under the folder's lock."""
     cache = root / "bc_rows.jsonl"
     measured = read_jsonl(cache)
     for row in measured:
@@ -289,11 +307,26 @@ def in_workers(fn: Callable[..., Any], calls: list[tuple], jobs: int) -> list[An
     """``[fn(*args) for args in calls]``, spread over up to ``jobs`` fresh (spawned) processes when jobs > 1.
 
     Every call seeds itself from its arguments, so the results are those of the serial loop. The workers
-    import the calling script, so a script that asks for jobs > 1 runs from ``if __name__ == "__main__":``."""
+    import the calling script, so a script that asks for jobs > 1 runs from ``if __name__ == "__main__":``.
+    On Linux a worker ends when the bench process does (a kill of the bench alone would leave its workers
+    running their jobs, and taking the ones still queued)."""
     if jobs <= 1 or len(calls) <= 1:
         return [fn(*args) for args in calls]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=end_with_parent, initargs=(os.getpid(),)) as pool:
         return list(pool.map(fn, *zip(*calls)))
+
+
+def end_with_parent(parent: int) -> None:
+    """Pool worker initializer: asks Linux for SIGTERM when the process that spawned this one dies
+    (``PR_SET_PDEATHSIG``), and ends at once if it has died already. Elsewhere it does nothing."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        os._exit(1)
 
 
 def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None,

@@ -6,6 +6,8 @@ Write protocol for one episode (a process killed at any moment loses at most the
     2. rename to data/episode_NNNNNN.parquet, fsync the directory
     3. append one line to meta/episodes.jsonl, fsync   <- the commit point
 
+Writers append one at a time (an exclusive lock on episodes.jsonl while each appends), so two
+processes collecting into one dataset interleave their episodes rather than overwrite each other's.
 On load, a truncated last jsonl line, an orphan temporary file, or a parquet file without its jsonl line
 is reported (one line each, also kept in ``Dataset.problems``) and ignored. Anything else that disagrees
 with the schema is an error naming the dataset, the episode and the field.
@@ -19,7 +21,7 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, BinaryIO, Iterable, Sequence
 
 import numpy as np
 import pyarrow as pa
@@ -37,6 +39,7 @@ from ilkit.data.schema import (
     EpisodeMeta,
     Feature,
 )
+from ilkit.data.lock import lock_file
 from ilkit.errors import IlkitError
 
 log = logging.getLogger("ilkit")
@@ -81,6 +84,13 @@ class StepArrays:
         """(E,) last global step (inclusive) of each episode."""
         lengths = np.array([m.length for m in self.metas], dtype=np.int64)
         return np.cumsum(lengths).astype(np.int64) - 1
+
+
+def _read_from(path: Path, offset: int) -> bytes:
+    """``path``'s bytes from ``offset`` on."""
+    with open(path, "rb") as f:
+        f.seek(offset)
+        return f.read()
 
 
 def _fsync_dir(path: Path) -> None:
@@ -246,7 +256,21 @@ class Dataset:
         tags: dict[str, Any] | None = None,
         extra: dict[str, np.ndarray] | None = None,
     ) -> EpisodeMeta:
-        """Validates and appends one episode; returns its committed metadata."""
+        """Validates and appends one episode; returns its committed metadata.
+
+        Appends are one at a time across processes: each holds an exclusive lock on meta/episodes.jsonl
+        while it writes, and first takes in the episodes another writer committed since this object last
+        read the log, so two writers never write the same index."""
+        with open(self.root / "meta" / "episodes.jsonl", "ab") as log_file:
+            lock_file(log_file)  # released when the file closes
+            self._catch_up()
+            return self._append(log_file, obs, action, reward, terminated, truncated, source=source, interface=interface,
+                                success=success, seed=seed, tags=tags, extra=extra)
+
+    def _append(self, log_file: BinaryIO, obs: np.ndarray, action: np.ndarray, reward: np.ndarray | None,
+                terminated: np.ndarray | None, truncated: np.ndarray | None, *, source: str, interface: str,
+                success: bool | None, seed: int | None, tags: dict[str, Any] | None,
+                extra: dict[str, np.ndarray] | None) -> EpisodeMeta:
         index = len(self.episodes)
         where = f"dataset {self.root} episode {index}"
         length = len(action)
@@ -278,7 +302,6 @@ class Dataset:
         cols["episode_index"] = pa.array(np.full(length, index, dtype=np.int64))
         table = pa.table(cols)
 
-        self._repair_for_append()
         final = self.episode_path(index)
         tmp = final.with_name(f".{final.name}.tmp")
         with open(tmp, "wb") as f:
@@ -287,17 +310,22 @@ class Dataset:
             os.fsync(f.fileno())
         os.replace(tmp, final)
         _fsync_dir(final.parent)
-        with open(self.root / "meta" / "episodes.jsonl", "ab") as f:
-            f.write(meta.to_json_line().encode())
-            f.flush()
-            os.fsync(f.fileno())
-        self._good_jsonl_bytes += len(meta.to_json_line().encode())
+        line = meta.to_json_line().encode()
+        log_file.write(line)
+        log_file.flush()
+        os.fsync(log_file.fileno())
+        self._good_jsonl_bytes += len(line)
         self.episodes.append(meta)
         return meta
 
-    def _repair_for_append(self) -> None:
-        """Drops a truncated last jsonl line so that the next line starts cleanly."""
+    def _catch_up(self) -> None:
+        """Under the append lock: rereads the log if another writer committed lines since this object read
+        it, then drops a truncated last line (a writer killed mid-append) so that the next line starts cleanly."""
         jsonl = self.root / "meta" / "episodes.jsonl"
+        size = jsonl.stat().st_size
+        if size < self._good_jsonl_bytes or b"\n" in _read_from(jsonl, self._good_jsonl_bytes):
+            self.episodes, self.problems = [], []
+            self._scan()
         if jsonl.stat().st_size != self._good_jsonl_bytes:
             with open(jsonl, "r+b") as f:
                 f.truncate(self._good_jsonl_bytes)
