@@ -49,6 +49,16 @@ def test_pooled_seed_sets_give_the_rows_and_verdicts_of_one_repeats_bench(benche
     assert pool([old, benches["b"]])["machines"] == [None, full["machine"]]
 
 
+def test_pool_seeds_reads_one_seed_set_of_an_output_as_that_sets_own_bench(benches):
+    full = write(benches["tmp"] / "full.json", benches["full"])
+    a = json.loads(benches["a"].read_text().splitlines()[-1])  # seeds 0 and 1,000,000 as a --repeats 2 bench
+    two = pool([full], seeds=[REPEAT_STRIDE, 0])
+    assert two["seeds"] == a["seeds"] and two["rows"] == a["rows"] and two["targets"] == a["targets"]
+    assert pool([full], seeds=[2 * REPEAT_STRIDE])["rows"] == pool([benches["b"]])["rows"]
+    with pytest.raises(IlkitError, match=r"bench pool --seeds: 7: the files hold seeds 0, 1000000, 2000000"):
+        pool([full], seeds=[0, 7])
+
+
 def edited(benches, name, change):
     obj = json.loads(benches["a"].read_text().splitlines()[-1])
     change(obj)
@@ -102,6 +112,10 @@ def test_bench_pool_command_prints_the_table_verdicts_and_one_json_object(benche
     assert "seeds 0, 1000000, 2000000" in text and "(per seed: " in text and plot.stat().st_size > 0
     out = json.loads(subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=300, check=True).stdout.splitlines()[-1])
     assert out["rows"] == benches["full"]["rows"] and out["targets"] == benches["full"]["targets"] and out["plot"] == str(plot)
+    one = subprocess.run(cmd + ["--seeds", "2000000"], capture_output=True, text=True, timeout=300, check=True).stdout
+    assert "seeds 2000000\n" in one
+    bad = subprocess.run(cmd + ["--seeds", "x"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "--seeds 'x': expected comma-separated int values" in bad.stderr
 
 
 def test_cpu_model_names_the_first_processor_with_its_family_and_model(tmp_path):

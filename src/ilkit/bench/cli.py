@@ -152,6 +152,7 @@ def bench_pool(
     files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds (a pooled output too)."),
     plot: Path = typer.Option(Path("runs/bench/dagger_pool.png"), "--plot", help="The pooled curves, as bench dagger plots them."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last (itself a bench dagger output that can be pooled)."),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds: pool only these of the files' seeds (e.g. one seed set of a nine-seed output)."),
 ) -> None:
     """Pools bench dagger runs at disjoint seeds into the rows and verdicts of one --repeats bench over all of them."""
     from ilkit.bench.dagger import save_plot
@@ -159,7 +160,7 @@ def bench_pool(
     from ilkit.eval.report import table
 
     check_plot_path(plot)
-    res = pool(files)
+    res = pool(files, None if seeds is None else list(parse_list(seeds, int, "--seeds")))
     save_plot(res["rows"], res["targets"], plot)
     lines = [table(res["rows"], DAGGER_COLUMNS), f"seeds {', '.join(map(str, res['seeds']))}"] + [v["line"] for v in res["targets"]]
     _out({**res, "plot": str(plot)}, json_out, "\n".join(lines + [f"plot {plot}"]))

@@ -93,10 +93,12 @@ def describe(place: tuple) -> str:
     return f"{env} bc at {demos} demos" if method == "bc" else f"{env} {method} {sampler} round {rnd}"
 
 
-def pool(paths: list[Path]) -> dict[str, Any]:
+def pool(paths: list[Path], seeds: list[int] | None = None) -> dict[str, Any]:
     """The pooled bench: ``{"bench": "dagger", "config", "seeds", "rows", "targets", "pooled", "machines"}``, as
     one ``--repeats`` bench over all the files' seeds would print it (``config``'s seed and repeats are None:
-    ``seeds`` lists them; ``machines``: each file's ``machine``, None for an output from before it was kept)."""
+    ``seeds`` lists them; ``machines``: each file's ``machine``, None for an output from before it was kept).
+    With ``seeds``, only those of the files' seeds are pooled: e.g. one seed set of a nine-seed output, read
+    from the output alone while its workdir is busy or gone."""
     if not paths:
         raise IlkitError("bench pool: give one or more --json outputs of ilkit bench dagger")
     benches = [load_bench(p) for p in paths]
@@ -108,6 +110,12 @@ def pool(paths: list[Path]) -> dict[str, Any]:
             if s in runs:
                 raise IlkitError(f"bench pool: seed {s} is in both {owner[s]} and {path} (pool disjoint seed sets)")
             runs[s], owner[s] = rows, path
+    if seeds is not None:
+        missing = [s for s in seeds if s not in runs]
+        if missing or not seeds:
+            raise IlkitError(f"bench pool --seeds: {', '.join(map(str, missing)) or 'none given'}: the files hold seeds "
+                             f"{', '.join(map(str, sorted(runs)))}")
+        runs = {s: runs[s] for s in seeds}
     seeds = sorted(runs)
     ordered = [runs[s] for s in seeds]
     rows = ordered[0] if len(seeds) == 1 else mean_rows(ordered, seeds)
