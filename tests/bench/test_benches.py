@@ -279,7 +279,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_bench_workers_end_when_the_bench_is_killed():
-    code = "from ilkit.bench.dagger import in_workers\nimport time\nin_workers(time.sleep, [(120,), (120,)], 2)"
+    code = "from ilkit.bench.workers import in_workers\nimport time\nin_workers(time.sleep, [(120,), (120,)], 2)"
     bench = subprocess.Popen([sys.executable, "-c", code])
     try:
         deadline = time.time() + 60

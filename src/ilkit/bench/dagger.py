@@ -23,16 +23,11 @@ change: a resume with ``--seed S --repeats 3`` on a nine-seed workdir gives thos
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
 import re
-import signal
-import sys
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import DaggerRun, mean_evaluations
@@ -40,6 +35,7 @@ from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_sche
 from ilkit.bench.machine import machine
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
+from ilkit.bench.workers import in_workers
 from ilkit.collect.gates import DEVIATIONS
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
@@ -301,32 +297,6 @@ def run_repeats(env: str, cfg: BenchConfig, root: Path, jobs: int = 1) -> tuple[
     if cfg.repeats == 1:
         return runs[0], runs
     return mean_rows(runs, seeds), runs
-
-
-def in_workers(fn: Callable[..., Any], calls: list[tuple], jobs: int) -> list[Any]:
-    """``[fn(*args) for args in calls]``, spread over up to ``jobs`` fresh (spawned) processes when jobs > 1.
-
-    Every call seeds itself from its arguments, so the results are those of the serial loop. The workers
-    import the calling script, so a script that asks for jobs > 1 runs from ``if __name__ == "__main__":``.
-    On Linux a worker ends when the bench process does (a kill of the bench alone would leave its workers
-    running their jobs, and taking the ones still queued)."""
-    if jobs <= 1 or len(calls) <= 1:
-        return [fn(*args) for args in calls]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=multiprocessing.get_context("spawn"),
-                             initializer=end_with_parent, initargs=(os.getpid(),)) as pool:
-        return list(pool.map(fn, *zip(*calls)))
-
-
-def end_with_parent(parent: int) -> None:
-    """Pool worker initializer: asks Linux for SIGTERM when the process that spawned this one dies
-    (``PR_SET_PDEATHSIG``), and ends at once if it has died already. Elsewhere it does nothing."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
-    if os.getppid() != parent:
-        os._exit(1)
 
 
 def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None = None,

@@ -323,7 +323,7 @@ class Dataset:
         it, then drops a truncated last line (a writer killed mid-append) so that the next line starts cleanly."""
         jsonl = self.root / "meta" / "episodes.jsonl"
         size = jsonl.stat().st_size
-        if size < self._good_jsonl_bytes or b"\n" in _read_from(jsonl, self._good_jsonl_bytes):
+        if size < self._good_jsonl_bytes or (size > self._good_jsonl_bytes and b"\n" in _read_from(jsonl, self._good_jsonl_bytes)):
             self.episodes, self.problems = [], []
             self._scan()
         if jsonl.stat().st_size != self._good_jsonl_bytes:
