@@ -112,7 +112,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "fork", "--execute", "bogus"], "unknown executor"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--query", "ensemble:0.1"], "needs --train-seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "ensemble:0.1"], "needs --train-seeds >= 2"),
-        (["bench", "dagger", "--envs", "fork", "--query", "some"], "--query 'some': use all or ensemble:Q"),
+        (["bench", "dagger", "--envs", "fork", "--query", "some"], "--query 'some': use all, ensemble:Q with Q >= 0 or novelty:R"),
         (["bench", "pool", "/nonexistent/a.json"], "/nonexistent/a.json: no such file"),
         (["bench", "pool", "/nonexistent/a.json", "--plot", "/nonexistent/p.txt"], "use a file ending in .png"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "nope"], "unknown policy 'nope'"),

@@ -215,7 +215,7 @@ def dagger(
     init: Optional[Path] = typer.Option(None, "--init", help="Start from this trained run as the round-0 policy."),
     episodes_per_round: int = typer.Option(10, "--episodes-per-round"),
     beta: str = typer.Option("constant:0", "--beta", help="constant:B, linear:R0 or exponential:p (expert share per step)."),
-    query: str = typer.Option("all", "--query", help="DAgger: all (label every visited state) or ensemble:Q (only where the last round's --train-seeds policies disagree by > Q)."),
+    query: str = typer.Option("all", "--query", help="DAgger: all (label every visited state), ensemble:Q (only where the last round's --train-seeds policies disagree by > Q) or novelty:R (only states farther than R, in the policy's normalized observation, from all it was trained on or the round asked)."),
     retrain: str = typer.Option("scratch", "--retrain", help="scratch or finetune."),
     finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: training steps of each round after round 0 (default: --steps)."),
     sampler: str = typer.Option("uniform", "--sampler", help="uniform, balanced:P, iwr, weights:SOURCE=W,..."),

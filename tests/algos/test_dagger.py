@@ -10,6 +10,7 @@ import torch
 
 from ilkit.algos.corrections import buffers, intervention_segments, pre_intervention_flags, record_rollout
 from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule
+from ilkit.algos.queries import novel_states
 from ilkit.data import Dataset
 from ilkit.data.normalizer import Normalizer
 from ilkit.envs.registry import make_env, make_expert
@@ -133,13 +134,56 @@ def test_ensemble_queries_label_only_where_the_last_rounds_policies_disagree(tmp
     run = DaggerRun(cfg, tmp_path / "run")
     rows = run.run()
     roll = Dataset(tmp_path / "run" / "rollouts")
-    ens = run.query_ensemble(0)
-    expected = [run.queried(ens, roll.load_episode(i).obs) for i in range(len(roll))]
+    ask = run.asker(0, Dataset(tmp_path / "run" / "demos").load_steps())
+    expected = [ask(roll.load_episode(i).obs) for i in range(len(roll))]
     assert 0 < sum(m.sum() for m in expected) < rows[1]["rollout_steps"], "some states, not all, are queried"
     assert rows[1]["correction_labels"] == sum(int(m.sum()) for m in expected)
     corr = Dataset(tmp_path / "run" / "corrections")
     queried_obs = np.concatenate([roll.load_episode(i).obs[m] for i, m in enumerate(expected)])
     np.testing.assert_array_equal(np.concatenate([e.obs for e in corr.iter_episodes()]), queried_obs)
+    expert = TrackExpert()
+    for ep in corr.iter_episodes():
+        np.testing.assert_allclose(ep.action, np.stack([expert.act(o) for o in ep.obs]), atol=1e-6)
+
+
+def test_novel_states_cover_the_new_part_greedily_in_order():
+    known = np.array([[0.0, 0.0], [1.0, 0.0]])
+    z = np.array([[0.5, 0.0], [3.0, 0.0], [3.4, 0.0], [4.2, 0.0], [1.1, 0.1], [3.0, 0.9]])
+    # 0.5 from known; 3.0 is 2 away: asked; 3.4 is 0.4 from it; 4.2 is 0.8 from 3.4 but 1.2 from the
+    # asked 3.0: asked; 1.1 is near known; (3.0, 0.9) is 0.9 from (3.0, 0): not asked at radius 1.
+    np.testing.assert_array_equal(novel_states(z, known, 1.0), [False, True, False, True, False, False])
+    np.testing.assert_array_equal(novel_states(z, known, 0.0), [True, True, True, True, True, True])
+    np.testing.assert_array_equal(novel_states(z, known, 5.0), [False] * 6)
+    assert novel_states(z, np.zeros((0, 2)), 1.0)[0]  # nothing known: the first state is new
+
+
+def test_novelty_queries_label_only_states_far_from_what_the_learner_has_seen(tmp_path):
+    with pytest.raises(IlkitError, match="--query 'novelty:-1'"):
+        DaggerConfig(env="track", query="novelty:-1")
+    with pytest.raises(IlkitError, match="--gate none"):
+        DaggerConfig(env="track", query="novelty:0.5", gate="auto")
+    cfg = DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=3, query="novelty:0.3", **TINY)
+    root = tmp_path / "run"
+    run = DaggerRun(cfg, root)
+    rows = run.run()
+    assert DaggerConfig.from_json((root / "dagger.json").read_text()).query == "novelty:0.3"
+    roll, corr = Dataset(root / "rollouts"), Dataset(root / "corrections")
+    demos = Dataset(root / "demos")
+    queried = []
+    for r in (1, 2):  # replay each round's asker over its rollouts, in the order they were committed
+        idx = [i for i, m in enumerate(roll.episodes) if m.tags["round"] == r]
+        known = run.training_steps(demos, corr, roll, r - 1)
+        ask = run.asker(r - 1, known)
+        masks = [ask(roll.load_episode(i).obs) for i in idx]
+        assert 0 < sum(m.sum() for m in masks) < rows[r]["rollout_steps"], "some states, not all, are asked"
+        assert rows[r]["correction_labels"] - rows[r - 1]["correction_labels"] == sum(int(m.sum()) for m in masks)
+        queried += [roll.load_episode(i).obs[m] for i, m in zip(idx, masks)]
+        # No asked state lies within the radius of a state the driving policy was trained on.
+        driver = load_policy(root / f"round_{r - 1:03d}")
+        z = lambda o: driver.read(torch.from_numpy(np.asarray(o, np.float32))[:, None]).reshape(len(o), -1).numpy()
+        asked = z(np.concatenate([roll.load_episode(i).obs[m] for i, m in zip(idx, masks)]))
+        assert np.sqrt(((asked[:, None] - z(known.obs)[None]) ** 2).sum(-1)).min() > 0.3
+    np.testing.assert_array_equal(np.concatenate([e.obs for e in corr.iter_episodes()]), np.concatenate(queried))
     expert = TrackExpert()
     for ep in corr.iter_episodes():
         np.testing.assert_allclose(ep.action, np.stack([expert.act(o) for o in ep.obs]), atol=1e-6)
@@ -272,6 +316,25 @@ def test_resume_after_a_kill_mid_round_gives_the_same_rounds_and_no_duplicates(t
     listed = [i for m in roll.episodes for i in m.tags["corrections"]]
     assert len(listed) == len(set(listed)) == len(Dataset(root / "corrections"))
     assert rows[-1]["correction_labels"] == sum(m.length for m in Dataset(root / "corrections").episodes)
+
+
+def test_novelty_queries_after_a_kill_mid_round_are_those_of_an_unbroken_run(tmp_path):
+    cfg = DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=3, query="novelty:0.3", **TINY)
+    DaggerRun(cfg, tmp_path / "whole").run()
+    seen = []
+
+    def kill_in_round_2(st):
+        seen.append(st)
+        if st["round"] == 2 and sum(s["round"] == 2 for s in seen) == 2:
+            raise Kill
+
+    with pytest.raises(Kill):
+        DaggerRun(cfg, tmp_path / "broken", on_rollout=kill_in_round_2).run()
+    DaggerRun.resume(tmp_path / "broken").run()
+    whole, broken = (Dataset(tmp_path / d / "corrections") for d in ("whole", "broken"))
+    assert [m.length for m in broken.episodes] == [m.length for m in whole.episodes] and len(whole) > 0
+    # the resumed rollout runs alone, not batched with the two before it: equal up to float rounding
+    np.testing.assert_allclose(broken.load_steps().obs, whole.load_steps().obs, atol=1e-6)
 
 
 def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):

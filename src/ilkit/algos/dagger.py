@@ -16,7 +16,7 @@ A run directory holds everything a round needs, written crash-safely::
 
 Round 0 trains on the demonstrations. Round i >= 1 rolls out the previous round's policy mixed with
 the expert (beta_i) or gated by a supervisor, adds the labels (DAgger: at every visited state, or with
-``query`` only where the previous round's policies disagree), retrains and evaluates. A kill loses at
+``query`` only at the states its rule picks: ``ilkit.algos.queries``), retrains and evaluates. A kill loses at
 most the rollout being written: on resume, committed rollouts of the unfinished round are kept and
 skipped, and corrections that no committed rollout lists are ignored, so no episode counts twice.
 """
@@ -34,7 +34,8 @@ import torch
 
 from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
-from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query  # re-exported: the run's API
+from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule  # re-exported: the run's API
+from ilkit.algos.queries import Asker, EnsembleAsker, NoveltyAsker, check_query
 from ilkit.collect.gates import AutoGate, action_deviations, make_gate, regret_deviation
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
@@ -59,7 +60,7 @@ class DaggerRun:
 
     def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None) -> None:
         self.cfg, self.root = config, Path(root)
-        self.query_threshold = check_query(config.query, config.train_seeds, config.gate)  # None: label every visited state
+        self.query = check_query(config.query, config.train_seeds, config.gate)  # None: label every visited state
         self.on_rollout = on_rollout  # test hook: called after each committed rollout
         spec = env_spec(config.env)
         self.risk = spec.risk if config.risk == "env" else None
@@ -96,7 +97,7 @@ class DaggerRun:
         if cfg.init_run is not None:
             from ilkit.policies.checkpoint import read_config
 
-            if cfg.query != "all":
+            if cfg.query.startswith("ensemble"):
                 raise IlkitError(f"--query {cfg.query}: round 1 asks round 0's trained policies, and --init gives one untrained-here policy")
 
             if "ensemble" in read_config(cfg.init_run):
@@ -210,21 +211,21 @@ class DaggerRun:
         return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
                          window=cfg.gate_window, deviation=self.deviation)
 
-    def query_ensemble(self, round_index: int) -> Ensemble | None:
-        """Round ``round_index``'s policies as one deterministic ensemble, when ``query`` asks for one."""
-        if self.query_threshold is None:
+    def asker(self, round_index: int, known: StepArrays) -> Asker | None:
+        """Round ``round_index + 1``'s query rule (None: label every visited state), built on round
+        ``round_index``'s policies; ``known`` is what they were trained on (``novelty``'s starting cover)."""
+        if self.query is None:
             return None
+        kind, value = self.query
         base = self.root / f"round_{round_index:03d}"
+        if kind == "novelty":
+            driver = load_policy(base)
+            assert isinstance(driver, Policy)
+            return NoveltyAsker(driver, known.obs, value)
         members = [load_policy(base if j == 0 else base / f"train_seed_{j}") for j in range(self.cfg.train_seeds)]
         ens = Ensemble([m for m in members if isinstance(m, Policy)])
         ens.set_inference(deterministic=True)
-        return ens
-
-    def queried(self, ensemble: Ensemble, obs: np.ndarray) -> np.ndarray:
-        """(T,) True at the visited states whose members' disagreement exceeds the ``query`` threshold."""
-        n = ensemble.config.n_obs
-        idx = np.clip(np.arange(len(obs))[:, None] + np.arange(1 - n, 1)[None, :], 0, None)  # each step's history, start padded
-        return ensemble.disagreement(torch.from_numpy(np.asarray(obs)[idx]).float()).numpy() > self.query_threshold
+        return EnsembleAsker(ens, value)
 
     def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
         cfg = self.cfg
@@ -286,12 +287,12 @@ class DaggerRun:
                 round_stats = [done[s] for s in seeds if s in done]
                 todo = [s for s in seeds if s not in done]
 
-                asker = self.query_ensemble(r - 1)
+                asker = self.asker(r - 1, self.training_steps(demos, corr, roll, r)) if todo else None
 
                 def on_episode(res: EpisodeResult) -> None:
                     st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
                                         interface=self.interface, tau=cfg.tau, discrete=self.discrete,
-                                        label_mask=None if asker is None else self.queried(asker, res.obs))
+                                        label_mask=None if asker is None else asker(res.obs))
                     round_stats.append(st)
                     if self.on_rollout is not None:
                         self.on_rollout(st)

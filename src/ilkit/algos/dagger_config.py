@@ -7,6 +7,7 @@ import json
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
+from ilkit.algos.queries import check_query
 from ilkit.collect.gates import DEVIATIONS
 from ilkit.data.samplers import make_sampler
 from ilkit.errors import IlkitError
@@ -23,26 +24,6 @@ def check_retrain(retrain: str, finetune_steps: int | None) -> None:
         raise IlkitError(f"--retrain {retrain!r}: use {' or '.join(RETRAIN_MODES)}")
     if finetune_steps is not None and (retrain != "finetune" or finetune_steps < 1):
         raise IlkitError(f"--finetune-steps {finetune_steps}: needs --retrain finetune and a count >= 1")
-
-
-def check_query(query: str, train_seeds: int, gate: str) -> float | None:
-    """``--query``: ``all`` (None: label every visited state) or ``ensemble:Q`` (the threshold Q >= 0).
-
-    ``ensemble:Q`` asks the expert only where the previous round's ``train_seeds`` policies disagree by
-    more than Q (``Ensemble.disagreement`` of their deterministic actions), so it needs ``train_seeds`` >= 2
-    and plain DAgger (a gated run's labels are its interventions)."""
-    if query == "all":
-        return None
-    name, _, arg = query.partition(":")
-    try:
-        q = float(arg)
-    except ValueError:
-        q = -1.0
-    if name != "ensemble" or not q >= 0:
-        raise IlkitError(f"--query {query!r}: use all or ensemble:Q with Q >= 0")
-    if train_seeds < 2 or gate != "none":
-        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble) and --gate none (plain DAgger)")
-    return q
 
 
 def check_risk(risk: str) -> None:
@@ -91,11 +72,13 @@ class DaggerConfig:
     episodes_per_round: int = 10
     beta: str = "constant:0.0"
     query: str = "all"
-    """Which visited states of a DAgger rollout the expert labels: ``all``, or ``ensemble:Q``, only those where
-    the previous round's ``train_seeds`` policies (deterministic) disagree by more than Q (EnsembleDAgger-style
-    queries; discrete actions: the fraction of them whose choice differs from their vote). Only queried
-    states, and with a beta mixture the steps where the expert acted, count as labels and are trained on;
-    the expert still watches every step for the logs."""
+    """Which visited states of a DAgger rollout the expert labels (``ilkit.algos.queries``): ``all``;
+    ``ensemble:Q``, only those where the previous round's ``train_seeds`` policies (deterministic) disagree by
+    more than Q (EnsembleDAgger-style queries; discrete actions: the fraction of them whose choice differs from
+    their vote); or ``novelty:R``, only those farther than R from every state the driving policy was trained on
+    or the round asked before (in that policy's normalized observation). Only queried states, and with a beta
+    mixture the steps where the expert acted, count as labels and are trained on; the expert still watches
+    every step for the logs."""
     retrain: str = "scratch"
     """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
     normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""

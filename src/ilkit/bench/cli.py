@@ -112,7 +112,7 @@ def bench_dagger(
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),
     samplers: str = typer.Option("uniform,balanced:0.5", "--samplers", help="Comma-separated samplers of every interactive method, one curve each (as ilkit dagger --sampler)."),
     beta: str = typer.Option("constant:0", "--beta", help="Plain DAgger's beta schedule (as in ilkit dagger)."),
-    query: str = typer.Option("all", "--query", help="Plain DAgger's queries (as in ilkit dagger): all or ensemble:Q (needs --train-seeds >= 2)."),
+    query: str = typer.Option("all", "--query", help="Plain DAgger's queries (as in ilkit dagger): all, ensemble:Q (needs --train-seeds >= 2) or novelty:R."),
     retrain: str = typer.Option("scratch", "--retrain", help="DAgger / HG-DAgger per round: scratch or finetune (as in ilkit dagger)."),
     finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: steps of each fine-tuned round (default: --steps)."),
     train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per point from seeds s + 1000 j on the same data; the point is their mean."),

@@ -31,7 +31,8 @@ from typing import Any, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import DaggerRun, mean_evaluations
-from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_query, check_retrain, check_risk, check_sampler
+from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_retrain, check_risk, check_sampler
+from ilkit.algos.queries import check_query
 from ilkit.bench.machine import machine
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
@@ -93,7 +94,7 @@ class BenchConfig:
     beta: str = "constant:0"
     """Plain DAgger's beta schedule (``ilkit dagger --beta``); HG-DAgger's gate decides instead."""
     query: str = "all"
-    """Plain DAgger's queries (``ilkit dagger --query``): ``all`` or ``ensemble:Q`` (needs ``train_seeds`` >= 2)."""
+    """Plain DAgger's queries (``ilkit dagger --query``): ``all``, ``ensemble:Q`` (needs ``train_seeds`` >= 2) or ``novelty:R``."""
     retrain: str = "scratch"
     """DAgger / HG-DAgger per round: ``scratch`` (a fresh policy) or ``finetune`` (continue the last round's)."""
     finetune_steps: int | None = None

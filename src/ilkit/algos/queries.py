@@ -1,0 +1,104 @@
+"""Plain DAgger's query rules: which visited states of a learner rollout the expert is asked to label.
+
+``--query`` picks one:
+  - ``all``: every visited state (DAgger as in Ross et al.).
+  - ``ensemble:Q``: where the previous round's ``train_seeds`` policies (deterministic) disagree by more
+    than Q (EnsembleDAgger-style). Disagreement is high where the learner has seen nothing, and also
+    where the demonstrations themselves waver between near-equal choices, so it pays for both.
+  - ``novelty:R``: where the state is new to the learner: farther than R (Euclidean, in the driving
+    policy's own normalized observation) from every state it was trained on and from every state asked
+    earlier in the round. A rollout that stays near its data costs nothing; one that drifts off pays
+    about one label per R it travels there. Label-free: it reads only the learner's own data.
+
+An asker is built once per round and called once per committed rollout, in order; ``novelty`` remembers
+what it asked, so the second rollout of a round does not pay again for the first one's new states.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from ilkit.errors import IlkitError
+from ilkit.policies.ensemble import Ensemble
+from ilkit.policies.policy import Policy
+
+QUERY_KINDS = ("ensemble", "novelty")
+
+
+def check_query(query: str, train_seeds: int, gate: str) -> tuple[str, float] | None:
+    """``--query``: ``all`` (None: label every visited state), ``ensemble:Q`` or ``novelty:R`` (the rule and its
+    threshold). ``ensemble`` needs ``train_seeds`` >= 2; both need plain DAgger (a gated run's labels are its
+    interventions)."""
+    if query == "all":
+        return None
+    name, _, arg = query.partition(":")
+    try:
+        q = float(arg)
+    except ValueError:
+        q = -1.0
+    if name not in QUERY_KINDS or not q >= 0 or not np.isfinite(q):
+        raise IlkitError(f"--query {query!r}: use all, ensemble:Q with Q >= 0 or novelty:R with R >= 0")
+    if gate != "none":
+        raise IlkitError(f"--query {query}: needs --gate none (plain DAgger; a gated run's labels are its interventions)")
+    if name == "ensemble" and train_seeds < 2:
+        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble) and --gate none (plain DAgger)")
+    return name, q
+
+
+class Asker(Protocol):
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """(T, *obs_shape) visited observations of one rollout -> (T,) True where the expert is asked."""
+        ...
+
+
+class EnsembleAsker:
+    """Asks where the members' disagreement on the state (with its history) exceeds ``threshold``."""
+
+    def __init__(self, ensemble: Ensemble, threshold: float) -> None:
+        self.ensemble, self.threshold = ensemble, threshold
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        n = self.ensemble.config.n_obs
+        idx = np.clip(np.arange(len(obs))[:, None] + np.arange(1 - n, 1)[None, :], 0, None)  # each step's history, start padded
+        return self.ensemble.disagreement(torch.from_numpy(np.asarray(obs)[idx]).float()).numpy() > self.threshold
+
+
+class NoveltyAsker:
+    """Asks where a state is farther than ``radius`` from every state known so far: the training data's,
+    then each asked one. Distances are in ``policy``'s normalized observation (the dimensions it reads)."""
+
+    def __init__(self, policy: Policy, known_obs: np.ndarray, radius: float) -> None:
+        if len(policy.config.obs_shape) != 1:
+            raise IlkitError(f"--query novelty:{radius}: needs vector observations, not shape {tuple(policy.config.obs_shape)}")
+        self.policy, self.radius = policy, radius
+        self.known = self.read(known_obs)
+
+    def read(self, obs: np.ndarray) -> np.ndarray:
+        """(T, D) raw observations -> (T, D') what the policy's backbone reads, as float64."""
+        x = torch.from_numpy(np.array(obs, dtype=np.float32)).reshape(len(obs), 1, -1)
+        return self.policy.read(x).reshape(len(obs), -1).double().numpy()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        z = self.read(obs)
+        mask = novel_states(z, self.known, self.radius)
+        self.known = np.concatenate([self.known, z[mask]])
+        return mask
+
+
+def novel_states(z: np.ndarray, known: np.ndarray, radius: float) -> np.ndarray:
+    """(T,) True at each state of ``z`` (T, D), in order, that is farther than ``radius`` from every row of
+    ``known`` (N, D) and from every earlier state of ``z`` marked True (a greedy cover of the new part)."""
+    nearest = np.full(len(z), np.inf)
+    for start in range(0, len(known), 4096):  # (T, 4096) distances at a time
+        block = known[start:start + 4096]
+        nearest = np.minimum(nearest, ((z[:, None, :] - block[None, :, :]) ** 2).sum(-1).min(1))
+    mask = np.zeros(len(z), dtype=bool)
+    r2 = radius * radius
+    for t in range(len(z)):
+        if nearest[t] > r2:
+            mask[t] = True
+            nearest = np.minimum(nearest, ((z - z[t]) ** 2).sum(1))
+    return mask
