@@ -155,6 +155,14 @@ def test_novel_states_cover_the_new_part_greedily_in_order():
     np.testing.assert_array_equal(novel_states(z, known, 0.0), [True, True, True, True, True, True])
     np.testing.assert_array_equal(novel_states(z, known, 5.0), [False] * 6)
     assert novel_states(z, np.zeros((0, 2)), 1.0)[0]  # nothing known: the first state is new
+    # Many known states are compared a block at a time; the blocks change nothing.
+    rng = np.random.default_rng(0)
+    big, known = rng.normal(size=(400, 2500)), rng.normal(size=(9, 2500))
+    d = np.sqrt(((big[:, None] - known[None]) ** 2).sum(-1)).min(1)
+    radius = float(np.median(d))
+    first = int(np.argmax(d > radius))
+    mask = novel_states(big, known, radius)
+    assert mask[first] and not mask[:first].any() and not mask[d <= radius].any()
 
 
 def test_novelty_queries_label_only_states_far_from_what_the_learner_has_seen(tmp_path):

@@ -44,7 +44,7 @@ def check_query(query: str, train_seeds: int, gate: str) -> tuple[str, float] | 
     if gate != "none":
         raise IlkitError(f"--query {query}: needs --gate none (plain DAgger; a gated run's labels are its interventions)")
     if name == "ensemble" and train_seeds < 2:
-        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble) and --gate none (plain DAgger)")
+        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble)")
     return name, q
 
 
@@ -92,8 +92,9 @@ def novel_states(z: np.ndarray, known: np.ndarray, radius: float) -> np.ndarray:
     """(T,) True at each state of ``z`` (T, D), in order, that is farther than ``radius`` from every row of
     ``known`` (N, D) and from every earlier state of ``z`` marked True (a greedy cover of the new part)."""
     nearest = np.full(len(z), np.inf)
-    for start in range(0, len(known), 4096):  # (T, 4096) distances at a time
-        block = known[start:start + 4096]
+    step = max(1, 2_000_000 // max(1, z.size))  # known rows per block: a (T, step, D) difference of at most ~16 MB
+    for start in range(0, len(known), step):
+        block = known[start:start + step]
         nearest = np.minimum(nearest, ((z[:, None, :] - block[None, :, :]) ** 2).sum(-1).min(1))
     mask = np.zeros(len(z), dtype=bool)
     r2 = radius * radius
