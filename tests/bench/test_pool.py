@@ -78,11 +78,11 @@ def test_pool_refuses_benches_that_are_not_alike_with_one_line_errors(benches):
     with pytest.raises(IlkitError, match=r"differ in --gate-deviation: 'action' and 'regret'"):
         pool([older, regret])
     short = edited(benches, "short.json", lambda o: o["rows"].pop())
-    with pytest.raises(IlkitError, match=r"has 6 rows, .*short.json 5 \(pool benches with the same --bc-demos"):
+    with pytest.raises(IlkitError, match=r"seed 0 \(.*short.json\) has no track hg-dagger balanced:0.5 round 1, which other "
+                                         r"seeds have \(1 such points; pool benches with the same --bc-demos"):
         pool([b, short])
-    swapped = edited(benches, "swapped.json", lambda o: o["rows"].insert(0, o["rows"].pop(2)))
-    with pytest.raises(IlkitError, match=r"row 0 is track bc at 2 demos, .*swapped.json's is track hg-dagger uniform round 0"):
-        pool([b, swapped])
+    swapped = edited(benches, "swapped.json", lambda o: o["rows"].insert(0, o["rows"].pop(2)))  # the order does not matter
+    assert pool([b, swapped])["rows"] == pool([b, benches["a"]])["rows"]
     old = edited(benches, "old.json", lambda o: o.pop("seeds"))
     with pytest.raises(IlkitError, match=r"old.json: field 'seeds' is missing .* rerun its command with --resume"):
         pool([old])
@@ -100,6 +100,33 @@ def test_pool_refuses_benches_that_are_not_alike_with_one_line_errors(benches):
         pool([tmp / "chunking.json"])
     with pytest.raises(IlkitError, match="give one or more"):
         pool([])
+
+
+def test_pool_merges_benches_that_ran_other_samplers_at_the_same_seeds(benches):
+    """Uniform at three seeds in one bench, balanced:0.5 with BC at one point in one bench per seed:
+    pooled, the rows and verdicts of the bench that ran both."""
+    tmp, full = benches["tmp"], benches["full"]
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.methods, cfg.refine_bc = {"horizon": 10}, ("hg-dagger",), False
+    uniform = replace(cfg, samplers=("uniform",), repeats=3)
+    u = write(tmp / "u.json", bench_output(uniform, *run_bench(["track"], uniform, tmp / "u")))
+    each = []
+    for s in repeat_seeds(0, 3):
+        one = replace(cfg, samplers=("balanced:0.5",), bc_demos=(2,), seed=s)
+        each.append(write(tmp / f"bal{s}.json", bench_output(one, *run_bench(["track"], one, tmp / f"bal{s}"))))
+    res = pool([u, *each[::-1]])
+    assert res["seeds"] == full["seeds"] and res["rows"] == full["rows"] and res["targets"] == full["targets"]
+    assert {k: res["config"][k] for k in ("bc_demos", "samplers", "rounds")} == {"bc_demos": [2, 4], "samplers": ["uniform", "balanced:0.5"], "rounds": 1}
+    # the balanced seeds alone lack BC's point at 4 demos at no seed, so they pool by themselves too
+    assert [r["sampler"] for r in pool(each)["rows"]] == ["uniform", "balanced:0.5", "balanced:0.5"]
+    with pytest.raises(IlkitError, match=r"seed 0 is in both .*u.json and .*u.json"):
+        pool([u, u])
+    with pytest.raises(IlkitError, match=r"seed 1000000 \(.*u.json\) has no track hg-dagger balanced:0.5 round 0, which other seeds have"):
+        pool([u, each[0]])
+    odd = json.loads(each[0].read_text().splitlines()[-1])
+    odd["rows"][0]["success_rate"] += 0.25
+    with pytest.raises(IlkitError, match=r"seed 0 track bc at 2 demos differs between .*u.json and .*odd.json \(success_rate "):
+        pool([u, write(tmp / "odd.json", odd), *each[1:]])
 
 
 def test_bench_pool_command_prints_the_table_verdicts_and_one_json_object(benches):

@@ -149,12 +149,12 @@ def bench_dagger(
 
 @bench_app.command("pool")
 def bench_pool(
-    files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds (a pooled output too)."),
+    files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds, or at shared seeds with other parts of the grid (a pooled output too)."),
     plot: Path = typer.Option(Path("runs/bench/dagger_pool.png"), "--plot", help="The pooled curves, as bench dagger plots them."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last (itself a bench dagger output that can be pooled)."),
     seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds: pool only these of the files' seeds (e.g. one seed set of a nine-seed output)."),
 ) -> None:
-    """Pools bench dagger runs at disjoint seeds into the rows and verdicts of one --repeats bench over all of them."""
+    """Pools bench dagger runs at disjoint seeds (or at the same seeds, each with other samplers or methods) into the rows and verdicts of one --repeats bench over all of them."""
     from ilkit.bench.dagger import save_plot
     from ilkit.bench.pool import pool
     from ilkit.eval.report import table

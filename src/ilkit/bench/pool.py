@@ -7,10 +7,17 @@ the same mean rows (each seed's figures are kept in a row's ``runs``, and they a
 order, as a repeats bench does) and the same verdicts, per seed too. A pooled output is a bench output
 itself, so it can be pooled again.
 
-The benches must be alike: the same settings (``config``) apart from the seeds, the same grid (BC's
-demo counts, the rounds, methods and samplers, row for row) and no seed twice. Nothing is trained: BC
-points a verdict would need are added with ``ilkit bench dagger --resume --bc-demos ...`` on each
-bench's workdir, and the outputs pooled again.
+Benches may also share seeds when they ran different parts of the grid there: ``--samplers uniform``
+at nine seeds today, ``--samplers balanced:0.5 --bc-demos 2`` at the same seeds tomorrow, one bench per
+seed. A seed's rows are then the union of its files' rows (BC does not depend on the sampler), and a
+point two files both hold must have the same figures in both: the same settings and seed train and
+evaluate the same way, so a difference means they are not the same runs.
+
+The benches must be alike: the same settings (``config``) apart from the seeds and the grid, the same
+grid (BC's demo counts, the rounds, methods and samplers) at every seed once merged, and no file that
+adds nothing at a seed another file holds. Nothing is trained: BC points a verdict would need are
+added with ``ilkit bench dagger --resume --bc-demos ...`` on each bench's workdir, and the outputs
+pooled again.
 """
 
 from __future__ import annotations
@@ -72,20 +79,59 @@ def seed_runs(bench: dict[str, Any], path: Path) -> dict[int, list[dict[str, Any
 
 
 def check_alike(first: dict[str, Any], other: dict[str, Any], a: Path, b: Path) -> None:
-    """One-line errors unless ``other`` ran with ``first``'s settings (seeds aside) on ``first``'s grid."""
-    skip = SEED_SET + RESUMABLE  # the grid check below covers the resumable ones
+    """One-line errors unless ``other`` ran with ``first``'s settings (seeds and grid aside: ``merge``
+    and ``same_grid`` check those)."""
+    skip = SEED_SET + RESUMABLE
     for k in sorted(set(first["config"]) | set(other["config"])):
         x, y = (c["config"].get(k, ADDED_SETTINGS.get(k)) for c in (first, other))
         if k not in skip and x != y:
             raise IlkitError(f"bench pool: {a} and {b} differ in --{k.replace('_', '-')}: {x!r} and {y!r}")
-    places = [[tuple(r.get(k) for k in SHARED) for r in x["rows"]] for x in (first, other)]
-    for i, (p, q) in enumerate(zip(*places)):
-        if p != q:
-            raise IlkitError(f"bench pool: {a} row {i} is {describe(p)}, {b}'s is {describe(q)} (pool benches with the "
-                             "same --bc-demos, --rounds, --methods and --samplers; --resume on a workdir adds what it lacks)")
-    if len(places[0]) != len(places[1]):
-        raise IlkitError(f"bench pool: {a} has {len(places[0])} rows, {b} {len(places[1])} (pool benches with the same "
-                         "--bc-demos, --rounds, --methods and --samplers; --resume on a workdir adds what it lacks)")
+
+
+Place = tuple
+"""A row's place in the grid: its ``SHARED`` fields."""
+
+
+def place(row: dict[str, Any]) -> Place:
+    return tuple(row.get(k) for k in SHARED)
+
+
+def merge(held: dict[Place, dict[str, Any]], rows: list[dict[str, Any]], seed: int, path: Path, owner: Path) -> None:
+    """Adds one file's rows at ``seed`` to the rows ``owner`` (and maybe others) gave it. A point both hold
+    must have the same figures; a file that adds no point is a seed given twice."""
+    new = 0
+    for row in rows:
+        at = place(row)
+        if at not in held:
+            held[at], new = row, new + 1
+        elif (diff := next((k for k in sorted(set(row) | set(held[at])) if row.get(k) != held[at].get(k)), None)) is not None:
+            raise IlkitError(f"bench pool: seed {seed} {describe(at)} differs between {owner} and {path} ({diff} "
+                             f"{held[at].get(diff)!r} and {row.get(diff)!r}): not the same runs")
+    if not new:
+        raise IlkitError(f"bench pool: seed {seed} is in both {owner} and {path} (pool disjoint seed sets, or files "
+                         "that ran different parts of the grid at a seed)")
+
+
+def grid_order(places: list[Place]) -> list[Place]:
+    """The pooled grid in a bench's own order: BC by demo count, then each method and sampler (in the
+    order the files name them) round by round."""
+    bc = sorted((p for p in places if p[1] == "bc"), key=lambda p: (p[0], p[4]))
+    curves = list(dict.fromkeys((p[0], p[1], p[2]) for p in places if p[1] != "bc"))
+    rest = sorted((p for p in places if p[1] != "bc"), key=lambda p: (curves.index(p[:3]), p[3]))
+    envs = list(dict.fromkeys(p[0] for p in places))
+    return sorted(bc + rest, key=lambda p: envs.index(p[0]))  # stable: per env, BC first
+
+
+def same_grid(runs: dict[int, dict[Place, dict[str, Any]]], owners: dict[int, list[Path]]) -> list[Place]:
+    """The grid every seed holds, in order; a one-line error naming a point one seed lacks."""
+    grid = grid_order(list(dict.fromkeys(p for held in runs.values() for p in held)))
+    for s, held in runs.items():
+        if missing := [p for p in grid if p not in held]:
+            where = " and ".join(map(str, owners[s]))
+            raise IlkitError(f"bench pool: seed {s} ({where}) has no {describe(missing[0])}, which other seeds have "
+                             f"({len(missing)} such points; pool benches with the same --bc-demos, --rounds, --methods and "
+                             "--samplers at every seed; --resume on a workdir adds what it lacks)")
+    return grid
 
 
 def describe(place: tuple) -> str:
@@ -102,14 +148,17 @@ def pool(paths: list[Path], seeds: list[int] | None = None) -> dict[str, Any]:
     if not paths:
         raise IlkitError("bench pool: give one or more --json outputs of ilkit bench dagger")
     benches = [load_bench(p) for p in paths]
-    runs: dict[int, list[dict[str, Any]]] = {}
-    owner: dict[int, Path] = {}
+    runs: dict[int, dict[Place, dict[str, Any]]] = {}
+    owners: dict[int, list[Path]] = {}
     for path, bench in zip(paths, benches):
         check_alike(benches[0], bench, paths[0], path)
         for s, rows in seed_runs(bench, path).items():
             if s in runs:
-                raise IlkitError(f"bench pool: seed {s} is in both {owner[s]} and {path} (pool disjoint seed sets)")
-            runs[s], owner[s] = rows, path
+                merge(runs[s], rows, s, path, owners[s][-1])
+                owners[s].append(path)
+            else:
+                runs[s], owners[s] = {}, [path]
+                merge(runs[s], rows, s, path, path)
     if seeds is not None:
         missing = [s for s in seeds if s not in runs]
         if missing or not seeds:
@@ -117,9 +166,21 @@ def pool(paths: list[Path], seeds: list[int] | None = None) -> dict[str, Any]:
                              f"{', '.join(map(str, sorted(runs)))}")
         runs = {s: runs[s] for s in seeds}
     seeds = sorted(runs)
-    ordered = [runs[s] for s in seeds]
+    grid = same_grid(runs, owners)
+    ordered = [[runs[s][p] for p in grid] for s in seeds]
     rows = ordered[0] if len(seeds) == 1 else mean_rows(ordered, seeds)
     targets = with_seed_verdicts(verdicts(rows), [verdicts(r) for r in ordered])
-    config = {**benches[0]["config"], "seed": None, "repeats": None}
-    return {"bench": "dagger", "config": config, "seeds": seeds, "rows": rows, "targets": targets,
-            "pooled": [str(p) for p in paths], "machines": [m for b in benches for m in b.get("machines", [b.get("machine")])]}
+    return {"bench": "dagger", "config": pooled_config(benches[0]["config"], grid), "seeds": seeds, "rows": rows,
+            "targets": targets, "pooled": [str(p) for p in paths],
+            "machines": [m for b in benches for m in b.get("machines", [b.get("machine")])]}
+
+
+def pooled_config(first: dict[str, Any], grid: list[Place]) -> dict[str, Any]:
+    """The first file's settings, with the pooled grid's BC demo counts, rounds, methods and samplers,
+    and no seed or repeats (``seeds`` lists them)."""
+    runs = [p for p in grid if p[1] != "bc"]
+    grid_fields = {"bc_demos": sorted({p[4] for p in grid if p[1] == "bc"}),
+                   "methods": list(dict.fromkeys(p[1] for p in runs)) or first.get("methods"),
+                   "samplers": list(dict.fromkeys(p[2] for p in runs)) or first.get("samplers"),
+                   "rounds": max((p[3] for p in runs), default=first.get("rounds"))}
+    return {**first, **{k: v for k, v in grid_fields.items() if k in first}, "seed": None, "repeats": None}
