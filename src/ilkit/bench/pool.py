@@ -113,13 +113,16 @@ def merge(held: dict[Place, dict[str, Any]], rows: list[dict[str, Any]], seed: i
 
 
 def grid_order(places: list[Place]) -> list[Place]:
-    """The pooled grid in a bench's own order: BC by demo count, then each method and sampler (in the
-    order the files name them) round by round."""
-    bc = sorted((p for p in places if p[1] == "bc"), key=lambda p: (p[0], p[4]))
-    curves = list(dict.fromkeys((p[0], p[1], p[2]) for p in places if p[1] != "bc"))
-    rest = sorted((p for p in places if p[1] != "bc"), key=lambda p: (curves.index(p[:3]), p[3]))
-    envs = list(dict.fromkeys(p[0] for p in places))
-    return sorted(bc + rest, key=lambda p: envs.index(p[0]))  # stable: per env, BC first
+    """The pooled grid in a bench's own order: per env, BC by demo count, then each method and sampler
+    (in the order the files name them) round by round."""
+    envs = {e: i for i, e in enumerate(dict.fromkeys(p[0] for p in places))}
+    curves = {c: i for i, c in enumerate(dict.fromkeys(p[:3] for p in places if p[1] != "bc"))}
+
+    def key(p: Place) -> tuple:
+        env, method, _, rnd, demos = p
+        return (envs[env], 0, demos, 0) if method == "bc" else (envs[env], 1, curves[p[:3]], rnd)
+
+    return sorted(places, key=key)
 
 
 def same_grid(runs: dict[int, dict[Place, dict[str, Any]]], owners: dict[int, list[Path]]) -> list[Place]:
@@ -134,8 +137,8 @@ def same_grid(runs: dict[int, dict[Place, dict[str, Any]]], owners: dict[int, li
     return grid
 
 
-def describe(place: tuple) -> str:
-    env, method, sampler, rnd, demos = place
+def describe(at: Place) -> str:
+    env, method, sampler, rnd, demos = at
     return f"{env} bc at {demos} demos" if method == "bc" else f"{env} {method} {sampler} round {rnd}"
 
 
