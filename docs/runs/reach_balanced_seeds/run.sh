@@ -15,7 +15,7 @@ one() {
     --beta exponential:0.5 --query novelty:2.0 --methods dagger --samplers balanced:0.5 --train-seeds 3 \
     --seed "$s" --repeats 1 --workdir "$work" --plot "runs/s33/rb/seed$s.png" --json "${again[@]}" \
     > "runs/s33/rb/seed$s.json" 2> "runs/s33/rb/seed$s.err"
-  tail -1 "runs/s33/rb/seed$s.json" | grep -q '"bench": "dagger"' && tail -1 "runs/s33/rb/seed$s.json" > "$out"
+  tail -1 "runs/s33/rb/seed$s.json" | grep -q '"bench": *"dagger"' && tail -1 "runs/s33/rb/seed$s.json" > "$out"
 }
 export -f one
 printf '%s\n' 0 1000000 2000000 3000000 4000000 5000000 6000000 7000000 8000000 | xargs -P 2 -I{} bash -c 'one {}'
