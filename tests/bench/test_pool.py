@@ -60,9 +60,13 @@ def test_pool_seeds_reads_one_seed_set_of_an_output_as_that_sets_own_bench(bench
 
 
 def edited(benches, name, change):
-    obj = json.loads(benches["a"].read_text().splitlines()[-1])
+    return edited_file(benches["a"], benches["tmp"] / name, change)
+
+
+def edited_file(path, to, change):
+    obj = json.loads(path.read_text().splitlines()[-1])
     change(obj)
-    return write(benches["tmp"] / name, obj)
+    return write(to, obj)
 
 
 def test_pool_refuses_benches_that_are_not_alike_with_one_line_errors(benches):
@@ -127,6 +131,31 @@ def test_pool_merges_benches_that_ran_other_samplers_at_the_same_seeds(benches):
     odd["rows"][0]["success_rate"] += 0.25
     with pytest.raises(IlkitError, match=r"seed 0 track bc at 2 demos differs between .*u.json and .*odd.json \(success_rate "):
         pool([u, write(tmp / "odd.json", odd), *each[1:]])
+
+
+def test_pool_compares_a_methods_own_settings_only_among_the_files_that_ran_it(benches):
+    """Plain DAgger with its BC grid at two seeds, HG-DAgger with another gate and BC at one point at the same
+    seeds: the gate is HG-DAgger's alone, beta plain DAgger's, so they pool; two HG-DAgger files must agree."""
+    tmp = benches["tmp"]
+    cfg = BenchConfig.quick()
+    cfg.env_kwargs, cfg.samplers, cfg.refine_bc, cfg.repeats = {"horizon": 10}, ("uniform",), False, 2
+    plain = replace(cfg, methods=("dagger",), beta="exponential:0.5")
+    d = write(tmp / "plain.json", bench_output(plain, *run_bench(["track"], plain, tmp / "plain")))
+    gated = replace(cfg, methods=("hg-dagger",), bc_demos=(2,), tau=0.7, recover_steps=2)
+    g = write(tmp / "gated.json", bench_output(gated, *run_bench(["track"], gated, tmp / "gated")))
+    res = pool([d, g])
+    assert [(r["method"], r.get("round"), r.get("demos")) for r in res["rows"]] == [
+        ("bc", None, 2), ("bc", None, 4), ("dagger", 0, 2), ("dagger", 1, 2), ("hg-dagger", 0, 2), ("hg-dagger", 1, 2)]
+    both = {"methods": ["dagger", "hg-dagger"], "beta": "exponential:0.5", "tau": 0.7, "recover_steps": 2}
+    assert {k: res["config"][k] for k in both} == both  # each method's settings from the file that ran it
+    bc = [r for r in res["rows"] if r["method"] == "bc" and r["demos"] == 2]
+    assert bc == [r for r in pool([d])["rows"] if r["method"] == "bc" and r["demos"] == 2]  # the shared point agrees
+    other = edited_file(g, tmp / "gated_tau.json", lambda o: o["config"].update(tau=0.3))
+    with pytest.raises(IlkitError, match=r"gated.json and .*gated_tau.json differ in --tau: 0.7 and 0.3"):
+        pool([d, g, other])
+    plain_steps = edited_file(d, tmp / "plain_steps.json", lambda o: o["config"].update(steps=21))
+    with pytest.raises(IlkitError, match=r"differ in --steps: 21 and 20"):  # a setting every row reads is always compared
+        pool([plain_steps, g])
 
 
 def test_bench_pool_command_prints_the_table_verdicts_and_one_json_object(benches):

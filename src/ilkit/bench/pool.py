@@ -15,9 +15,11 @@ evaluate the same way, so a difference means they are not the same runs.
 
 The benches must be alike: the same settings (``config``) apart from the seeds and the grid, the same
 grid (BC's demo counts, the rounds, methods and samplers) at every seed once merged, and no file that
-adds nothing at a seed another file holds. Nothing is trained: BC points a verdict would need are
-added with ``ilkit bench dagger --resume --bc-demos ...`` on each bench's workdir, and the outputs
-pooled again.
+adds nothing at a seed another file holds. A setting only one method's rows depend on (``READ_BY``:
+plain DAgger's ``--beta`` and ``--query``, HG-DAgger's gate) is compared only among the files that ran
+that method, so an HG-DAgger bench with its own gate pools with a plain DAgger bench's BC grid.
+Nothing is trained: BC points a verdict would need are added with ``ilkit bench dagger --resume
+--bc-demos ...`` on each bench's workdir, and the outputs pooled again.
 """
 
 from __future__ import annotations
@@ -34,6 +36,10 @@ SHARED = ("env", "method", "sampler", "round", "demos")
 """What names a row's place in the grid: pooled benches must have the same places in the same order."""
 SEED_FIGURES = PER_POINT + EXPERT
 """A seed's own figures in a row (a mean row keeps them per seed in ``runs``)."""
+READ_BY = {**dict.fromkeys(("beta", "query"), "dagger"),
+           **dict.fromkeys(("tau", "risk", "gate_window", "recover_steps", "gate_deviation"), "hg-dagger")}
+"""Settings only one interactive method's rows depend on (BC's rows read none of them; plain DAgger reads
+``tau`` only for a logged rate, not for its rows), with that method."""
 
 
 def load_bench(path: Path) -> dict[str, Any]:
@@ -78,14 +84,24 @@ def seed_runs(bench: dict[str, Any], path: Path) -> dict[int, list[dict[str, Any
     return runs
 
 
-def check_alike(first: dict[str, Any], other: dict[str, Any], a: Path, b: Path) -> None:
-    """One-line errors unless ``other`` ran with ``first``'s settings (seeds and grid aside: ``merge``
-    and ``same_grid`` check those)."""
-    skip = SEED_SET + RESUMABLE
-    for k in sorted(set(first["config"]) | set(other["config"])):
-        x, y = (c["config"].get(k, ADDED_SETTINGS.get(k)) for c in (first, other))
-        if k not in skip and x != y:
-            raise IlkitError(f"bench pool: {a} and {b} differ in --{k.replace('_', '-')}: {x!r} and {y!r}")
+def setting(bench: dict[str, Any], key: str) -> Any:
+    return bench["config"].get(key, ADDED_SETTINGS.get(key))
+
+
+def reads(bench: dict[str, Any], key: str) -> bool:
+    """Whether ``bench``'s rows depend on setting ``key``: always, unless only a method it did not run reads it."""
+    return key not in READ_BY or READ_BY[key] in bench["config"].get("methods", ())
+
+
+def check_alike(benches: list[dict[str, Any]], paths: list[Path]) -> None:
+    """One-line errors unless the benches ran with the same settings, each compared among the files whose
+    rows read it (seeds and grid aside: ``merge`` and ``same_grid`` check those)."""
+    for k in sorted({k for b in benches for k in b["config"]} - set(SEED_SET + RESUMABLE)):
+        readers = [(p, setting(b, k)) for p, b in zip(paths, benches) if reads(b, k)]
+        for path, value in readers[1:]:
+            if value != readers[0][1]:
+                raise IlkitError(f"bench pool: {readers[0][0]} and {path} differ in --{k.replace('_', '-')}: "
+                                 f"{readers[0][1]!r} and {value!r}")
 
 
 Place = tuple
@@ -153,8 +169,8 @@ def pool(paths: list[Path], seeds: list[int] | None = None) -> dict[str, Any]:
     benches = [load_bench(p) for p in paths]
     runs: dict[int, dict[Place, dict[str, Any]]] = {}
     owners: dict[int, list[Path]] = {}
+    check_alike(benches, paths)
     for path, bench in zip(paths, benches):
-        check_alike(benches[0], bench, paths[0], path)
         for s, rows in seed_runs(bench, path).items():
             if s in runs:
                 merge(runs[s], rows, s, path, owners[s][-1])
@@ -173,14 +189,18 @@ def pool(paths: list[Path], seeds: list[int] | None = None) -> dict[str, Any]:
     ordered = [[runs[s][p] for p in grid] for s in seeds]
     rows = ordered[0] if len(seeds) == 1 else mean_rows(ordered, seeds)
     targets = with_seed_verdicts(verdicts(rows), [verdicts(r) for r in ordered])
-    return {"bench": "dagger", "config": pooled_config(benches[0]["config"], grid), "seeds": seeds, "rows": rows,
+    return {"bench": "dagger", "config": pooled_config(benches, grid), "seeds": seeds, "rows": rows,
             "targets": targets, "pooled": [str(p) for p in paths],
             "machines": [m for b in benches for m in b.get("machines", [b.get("machine")])]}
 
 
-def pooled_config(first: dict[str, Any], grid: list[Place]) -> dict[str, Any]:
-    """The first file's settings, with the pooled grid's BC demo counts, rounds, methods and samplers,
-    and no seed or repeats (``seeds`` lists them)."""
+def pooled_config(benches: list[dict[str, Any]], grid: list[Place]) -> dict[str, Any]:
+    """The first file's settings (a method's own settings from the first file that ran it), with the pooled
+    grid's BC demo counts, rounds, methods and samplers, and no seed or repeats (``seeds`` lists them)."""
+    first = dict(benches[0]["config"])
+    for k in READ_BY:
+        if k in first and (ran := next((b for b in benches if reads(b, k)), None)) is not None:
+            first[k] = setting(ran, k)
     runs = [p for p in grid if p[1] != "bc"]
     grid_fields = {"bc_demos": sorted({p[4] for p in grid if p[1] == "bc"}),
                    "methods": list(dict.fromkeys(p[1] for p in runs)) or first.get("methods"),
