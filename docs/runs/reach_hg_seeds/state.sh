@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Keeps what `--resume` needs to extend a finished seed's run past its last round, because checkouts do
-# not always survive between sessions (docs/runs/reach_hg_prereg.md: an UNDECIDED sampler is extended
-# from 40 rounds to 60).
+# Keeps what `--resume` needs to continue a seed's run after its last finished round (to finish it, or
+# to extend it: docs/runs/reach_hg_prereg.md extends an UNDECIDED sampler from 40 rounds to 60),
+# because checkouts do not always survive between sessions.
 #   bash docs/runs/reach_hg_seeds/state.sh pack TAG SEED     runs/hg9/TAG/seedSEED -> state/TAG_seedSEED.tgz
+#     (stop the seed's bench first: a round in progress is left out, and rerun on resume)
 #   bash docs/runs/reach_hg_seeds/state.sh unpack TAG SEED   the reverse (where the workdir is missing)
 # Kept: bench.json, the BC demos and cached BC rows, the starting demos, the run's config, buffers and
 # round log, and the last round's driving policy (the next round's rollouts use it). Left out: the
@@ -16,7 +17,15 @@ case $what in
   pack)
     env=$(cd "$work" && ls -d */ | head -1); env=${env%/}
     run=$(cd "$work/$env" && ls -d hg-dagger-*/ | head -1); run=${run%/}
-    last=$(cd "$work/$env/$run" && ls -d round_[0-9]*/ | sort | tail -1); last=${last%/}
+    # the last round rounds.jsonl records as finished (a round in progress is rerun on resume)
+    last=$(python3 -c 'import json, sys
+n = 0
+for line in open(sys.argv[1]):
+    try:
+        if json.loads(line).get("round") != n: break
+    except ValueError: break
+    n += 1
+print(f"round_{n - 1:03d}")' "$work/$env/$run/rounds.jsonl")
     mkdir -p "$(dirname "$box")"
     tar czf "$box" -C "$work" bench.json "$env/bc_rows.jsonl" "$env/demos" "$env/init" \
       "$env/$run/dagger.json" "$env/$run/corrections" "$env/$run/rollouts" "$env/$run/rounds.jsonl" \
