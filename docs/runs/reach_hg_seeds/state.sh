@@ -18,13 +18,11 @@ case $what in
     env=$(cd "$work" && ls -d */ | head -1); env=${env%/}
     run=$(cd "$work/$env" && ls -d hg-dagger-*/ | head -1); run=${run%/}
     # the last round rounds.jsonl records as finished (a round in progress is rerun on resume)
-    last=$(python3 -c 'import json, sys
-n = 0
-for line in open(sys.argv[1]):
-    try:
-        if json.loads(line).get("round") != n: break
-    except ValueError: break
-    n += 1
+    last=$(.venv/bin/python -c 'import sys
+from pathlib import Path
+from ilkit.data.jsonl import read_jsonl
+rows = read_jsonl(Path(sys.argv[1]))
+n = sum(r.get("round") == i for i, r in enumerate(rows))  # len(DaggerRun.finished_rounds())
 print(f"round_{n - 1:03d}")' "$work/$env/$run/rounds.jsonl")
     mkdir -p "$(dirname "$box")"
     tar czf "$box" -C "$work" bench.json "$env/bc_rows.jsonl" "$env/demos" "$env/init" \
