@@ -19,11 +19,8 @@ case $what in
     run=$(cd "$work/$env" && ls -d hg-dagger-*/ | head -1); run=${run%/}
     # the last round rounds.jsonl records as finished (a round in progress is rerun on resume)
     last=$(.venv/bin/python -c 'import sys
-from pathlib import Path
-from ilkit.data.jsonl import read_jsonl
-rows = read_jsonl(Path(sys.argv[1]))
-n = sum(r.get("round") == i for i, r in enumerate(rows))  # len(DaggerRun.finished_rounds())
-print(f"round_{n - 1:03d}")' "$work/$env/$run/rounds.jsonl")
+from ilkit.algos.dagger import DaggerRun
+print(f"round_{len(DaggerRun.resume(sys.argv[1]).finished_rounds()) - 1:03d}")' "$work/$env/$run")
     mkdir -p "$(dirname "$box")"
     tar czf "$box" -C "$work" bench.json "$env/bc_rows.jsonl" "$env/demos" "$env/init" \
       "$env/$run/dagger.json" "$env/$run/corrections" "$env/$run/rollouts" "$env/$run/rounds.jsonl" \
