@@ -33,6 +33,11 @@ def test_expert_labels_follow_a_learner_that_committed_to_the_other_side():
     # Left of centre and heading left: both sides' labels steer left (one mode), and mirrored.
     assert label(-1.0, -0.05, -0.3) < -0.5 and label(1.0, -0.05, -0.3) < -0.5
     assert label(-1.0, 0.05, 0.3) > 0.5 and label(1.0, 0.05, 0.3) > 0.5
+    # Near the obstacle's line and leaning either way, on either half, the label follows the lean (one mode) ...
+    assert label(1.0, 0.05, -0.05) < -0.5 and label(-1.0, -0.05, 0.05) > 0.5
+    # ... and a lean under LEAN_HEADING is no lean: the episode's side decides.
+    small = ForkExpert.LEAN_HEADING / 2
+    assert label(1.0, 0.0, -small) > 0.5 and label(-1.0, 0.0, small) < -0.5
     # Heading back toward the centre while on its own side's half (as the expert does after passing) keeps the side.
     assert label(1.0, 0.2, -0.3, y=5.2) > 0.5 and label(-1.0, -0.2, 0.3, y=5.2) < -0.5
     # Before the swing, a heading is corrected toward the centre line whatever the side.
@@ -65,6 +70,7 @@ def test_the_experts_own_demos_never_use_the_learner_state_rules(monkeypatch):
     with_rules = [own_actions(s) for s in range(20)]
     monkeypatch.setattr(ForkExpert, "EARLY", -100.0)  # the early-swerve window never opens
     monkeypatch.setattr(ForkExpert, "COMMIT_HEADING", 100.0)  # no heading ever counts as committed
+    monkeypatch.setattr(ForkExpert, "LEAN_HEADING", 100.0)  # ... or as leaning
     assert [own_actions(s) for s in range(20)] == with_rules
 
 
