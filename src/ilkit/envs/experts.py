@@ -33,11 +33,11 @@ class ForkExpert:
     no room for a policy that hesitates (averages the two sides) for more than a step or two.
     If the car is already committed to the other side (a learner's state, as DAgger visits), the
     expert follows that side instead of crossing the obstacle's path. Committed means clearly beside
-    the obstacle on that side, or, within the swing, on that side's half of the road and heading that
-    way by more than ``COMMIT_HEADING``, or, within the swing and before the obstacle, within 0.3 of its
-    line and heading that way by more than ``LEAN_HEADING`` (leaning). A car that starts to swerve up to
-    ``EARLY`` before the decision point (heading either way by more than ``COMMIT_HEADING``) is let
-    through to that side, instead of being steered back to the centre line until the decision point.
+    the obstacle on that side (more than 0.3 from its line), or, within the swing and before the
+    obstacle, nearer its line and heading that way by more than ``LEAN_HEADING`` (leaning), on either
+    half of the road. A car that starts to swerve up to ``EARLY`` before the decision point (heading
+    either way by more than ``COMMIT_HEADING``) is let through to that side, instead of being steered
+    back to the centre line until the decision point.
     Its labels then stay consistent with one mode, as its own demos are: on a learner's states the label
     is a function of the state wherever the car leans, and the episode's side decides only at states
     that do not lean (a deterministic learner can fit that; random sides there average out). Its own
@@ -74,9 +74,8 @@ class ForkExpert:
         if not in_swing and y >= oy - self.DECIDE - self.EARLY and abs(heading) > self.COMMIT_HEADING:
             in_swing, self.side = True, float(np.sign(heading))  # an early swerve: let it commit to that side
         beside_other = (x - ox) * self.side < -0.3
-        turning_other = in_swing and (x - ox) * self.side < 0 and heading * self.side < -self.COMMIT_HEADING
         leaning_other = in_swing and dy > 0 and abs(x - ox) < 0.3 and heading * self.side < -self.LEAN_HEADING
-        if dy > -0.5 and (beside_other or turning_other or leaning_other):
+        if dy > -0.5 and (beside_other or leaning_other):
             self.side = -self.side  # already committed to the other side: follow it
         swing = float(in_swing) * np.clip((oy + 1.5 - y) / 1.0, 0.0, 1.0)
         target = (ox + self.side * self.clearance) * swing
