@@ -33,7 +33,7 @@ class ForkExpert:
     no room for a policy that hesitates (averages the two sides) for more than a step or two.
     If the car is already committed to the other side (a learner's state, as DAgger visits), the
     expert follows that side instead of crossing the obstacle's path. Committed means clearly beside
-    the obstacle on that side (more than 0.3 from its line), or, within the swing and before the
+    the obstacle on that side (more than ``BESIDE`` from its line), or, within the swing and before the
     obstacle, nearer its line and heading that way by more than ``LEAN_HEADING`` (leaning), on either
     half of the road. A car that starts to swerve up to ``EARLY`` before the decision point (heading
     either way by more than ``COMMIT_HEADING``) is let through to that side, instead of being steered
@@ -52,6 +52,7 @@ class ForkExpert:
     MAX_HEADING = 1.2
     COMMIT_HEADING = 0.1
     LEAN_HEADING = 0.03
+    BESIDE = 0.3
     EARLY = 0.6
 
     def __init__(self, env: Any, noise: float = 0.05, clearance: float = 1.0) -> None:
@@ -73,8 +74,8 @@ class ForkExpert:
         in_swing = y >= oy - self.DECIDE
         if not in_swing and y >= oy - self.DECIDE - self.EARLY and abs(heading) > self.COMMIT_HEADING:
             in_swing, self.side = True, float(np.sign(heading))  # an early swerve: let it commit to that side
-        beside_other = (x - ox) * self.side < -0.3
-        leaning_other = in_swing and dy > 0 and abs(x - ox) < 0.3 and heading * self.side < -self.LEAN_HEADING
+        beside_other = (x - ox) * self.side < -self.BESIDE
+        leaning_other = in_swing and dy > 0 and abs(x - ox) < self.BESIDE and heading * self.side < -self.LEAN_HEADING
         if dy > -0.5 and (beside_other or leaning_other):
             self.side = -self.side  # already committed to the other side: follow it
         swing = float(in_swing) * np.clip((oy + 1.5 - y) / 1.0, 0.0, 1.0)
