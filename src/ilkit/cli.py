@@ -225,7 +225,7 @@ def dagger(
     tau: float = typer.Option(0.3, "--tau", help="Action deviation that counts as disagreement / makes the auto gate take over."),
     recover_steps: int = typer.Option(5, "--recover-steps", help="Auto gate: safe, agreeing steps before handing back."),
     gate_window: int = typer.Option(1, "--gate-window", help="Auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
-    gate_deviation: str = typer.Option("action", "--gate-deviation", help="Auto gate: action (|a_learner - a_expert|) or regret (the expert's own score gap between its choice and the learner's; discrete experts with scores, e.g. lunarlander)."),
+    gate_deviation: str = typer.Option("action", "--gate-deviation", help="Auto gate: action (|a_learner - a_expert|) or regret (what the learner's proposal gives up by the expert's own scores or costs: lunarlander, metaworld/reach-v3)."),
     risk: str = typer.Option("env", "--risk", help="Auto gate: env (also take over when the env's risk predicate fires) or none."),
     pre_steps: int = typer.Option(5, "--pre-steps", help="Learner steps before an intervention tagged pre_intervention."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each learner rollout after N steps (default: the env's limit; evaluation is never cut)."),

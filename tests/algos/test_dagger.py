@@ -426,8 +426,8 @@ def test_gate_deviation_regret_reaches_the_rollout_gates_and_is_saved(tmp_path):
     assert rows["regret"][-1]["correction_labels"] == rows["regret"][-1]["expert_steps"] == 0 and rows["regret"][-1]["rollout_steps"] == 40
     with pytest.raises(IlkitError, match="--gate-deviation 'score': use action or regret"):
         DaggerConfig(env="lunarlander", gate="auto", gate_deviation="score")
-    for env, kw in (("track", TINY), ("lunarlander-continuous", tiny)):  # Box actions: nothing to score
-        with pytest.raises(IlkitError, match="regret scores discrete choices"):
+    for env, kw in (("track", TINY), ("lunarlander-continuous", tiny)):  # Box actions and no expert cost
+        with pytest.raises(IlkitError, match="has no action_cost"):
             DaggerRun(DaggerConfig(env=env, gate="auto", gate_deviation="regret", demos=1, **kw), tmp_path / "bad")
 
 

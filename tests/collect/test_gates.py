@@ -88,6 +88,30 @@ def test_a_regret_gate_lets_choices_the_expert_barely_prefers_pass():
         regret_deviation(object())
 
 
+class CostedExpert:
+    """A continuous expert whose cost of an action is its distance from the point obs."""
+
+    name = "costed"
+
+    def action_cost(self, obs, action):
+        return float(np.linalg.norm(np.asarray(action) - np.asarray(obs)))
+
+
+def test_a_continuous_regret_gate_compares_the_experts_costs_of_the_two_actions():
+    dev = regret_deviation(CostedExpert(), discrete=False)
+    obs, expert = np.array([1.0, 0.0]), np.array([0.9, 0.0])  # the expert's action costs 0.1
+    assert dev(obs, np.array([1.0, 0.0]), expert) == pytest.approx(-0.1), "better than the expert's: negative"
+    assert dev(obs, np.array([0.5, 0.0]), expert) == pytest.approx(0.4)
+    g = AutoGate(tau=0.2, recover_steps=1, deviation=dev)
+    # a proposal 0.2 from the expert's at the same cost passes; one that costs 0.4 more takes over
+    same_cost = np.array([1.1, 0.0])
+    assert [g.update(obs, a, expert) for a in (same_cost, np.array([0.5, 0.0]), expert)] == [False, True, False]
+    assert dev(obs, same_cost, expert) == pytest.approx(0.0)
+    assert AutoGate(tau=0.05).update(obs, same_cost, expert), "the action gate takes over on the same proposal"
+    with pytest.raises(IlkitError, match="has no action_cost"):
+        regret_deviation(ScoredExpert(), discrete=False)
+
+
 def test_human_gate_says_no_device_in_one_line():
     with pytest.raises(IlkitError, match="no.*teleop|teleop device") as e:
         make_gate("human", tau=0.3, risk=None)

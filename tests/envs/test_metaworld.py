@@ -111,3 +111,25 @@ def test_reach_risk_never_fires_on_the_expert_and_only_reach_has_one(reach):
         obs, _ = reach.reset(seed=seed)
         stopped = [reach_risk(reach.step(np.zeros(4, dtype=np.float32))[0]) for _ in range(5)]
         assert any(stopped), f"seed {seed}"
+
+
+def test_reach_action_cost_is_the_distance_left_to_the_goal_in_full_steps(reach):
+    from ilkit.collect.gates import regret_deviation
+    from ilkit.envs.metaworld import reach_action_cost
+
+    goal = np.array([0.0, 0.8, 0.2])
+    far = reach_obs(goal - [0.0, 0.1, 0.0], goal - [0.0, 0.1, 0.0], goal)  # 10 cm short along y: 10 full steps
+    toward, sideways = np.array([0.0, 1.0, 0.0, 0.0]), np.array([0.2, 1.0, 0.0, 0.0])
+    assert reach_action_cost(far, np.zeros(4)) == pytest.approx(10.0, rel=1e-5)
+    assert reach_action_cost(far, toward) == pytest.approx(9.0, rel=1e-5)
+    assert reach_action_cost(far, [0.0, 3.0, 0.0, 0.0]) == pytest.approx(9.0, rel=1e-5), "clipped as the env clips"
+    assert reach_action_cost(far, -toward) == pytest.approx(11.0, rel=1e-5)
+    expert = make_expert("metaworld/reach-v3", reach)
+    assert expert.action_cost is reach_action_cost
+    regret = regret_deviation(expert, discrete=False)
+    assert regret(far, sideways, toward) == pytest.approx(0.0022, abs=1e-4), "0.2 sideways far away gives up little"
+    assert regret(far, -toward, toward) == pytest.approx(2.0, rel=1e-5), "turning back gives up two steps"
+    push = make_env("metaworld/push-v3")
+    with pytest.raises(IlkitError, match="has no action_cost"):
+        regret_deviation(make_expert("metaworld/push-v3", push), discrete=False)
+    push.close()

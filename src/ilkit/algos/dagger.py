@@ -68,9 +68,7 @@ class DaggerRun:
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
         expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
         self.interface = getattr(expert, "interface", "scripted")
-        if config.gate_deviation == "regret" and not self.discrete:
-            raise IlkitError(f"--gate-deviation regret: {config.env} has {probe.action_space} actions; regret scores discrete choices")
-        self.deviation = regret_deviation(expert) if config.gate_deviation == "regret" else None
+        self.deviation = regret_deviation(expert, self.discrete) if config.gate_deviation == "regret" else None
         if config.gate != "none":  # a human gate or a bad gate setting fails here, before any work, in one line
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)

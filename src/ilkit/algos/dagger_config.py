@@ -98,9 +98,10 @@ class DaggerConfig:
     (1: every step on its own; see ``ilkit.collect.gates.AutoGate``)."""
     gate_deviation: str = "action"
     """Auto gate: how a step's learner proposal is compared with the expert's. ``action``: ``||a_learner -
-    a_expert||`` (discrete: 1 when the choices differ); ``regret``: the expert's own score gap between its
-    choice and the learner's (discrete experts with ``action_scores``, e.g. lunarlander's heuristic), so
-    ``tau`` is in the expert's score units. The per-round ``disagreement`` is ``action``'s either way."""
+    a_expert||`` (discrete: 1 when the choices differ); ``regret``: what the learner's proposal gives up by
+    the expert's own measure (discrete experts with ``action_scores``, e.g. lunarlander's heuristic: the
+    score gap; continuous ones with ``action_cost``, e.g. metaworld/reach-v3's: the cost gap), so ``tau``
+    is in the expert's units. The per-round ``disagreement`` is ``action``'s either way."""
     risk: str = "env"
     """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
     action deviation."""

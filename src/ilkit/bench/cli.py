@@ -106,7 +106,7 @@ def bench_dagger(
     risk: str = typer.Option("env", "--risk", help="HG-DAgger auto gate: env (also take over when the env's risk predicate fires) or none."),
     gate_window: int = typer.Option(1, "--gate-window", help="HG-DAgger auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
     recover_steps: int = typer.Option(5, "--recover-steps", help="HG-DAgger auto gate: safe, agreeing steps before handing back."),
-    gate_deviation: str = typer.Option("action", "--gate-deviation", help="HG-DAgger auto gate: action (|a_learner - a_expert|) or regret (the expert's score gap; lunarlander)."),
+    gate_deviation: str = typer.Option("action", "--gate-deviation", help="HG-DAgger auto gate: action (|a_learner - a_expert|) or regret (the expert's score or cost gap; lunarlander, metaworld/reach-v3)."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each DAgger / HG-DAgger learner rollout after N steps."),
     methods: str = typer.Option("dagger,hg-dagger", "--methods", help="Interactive methods to run beside BC: dagger, hg-dagger."),

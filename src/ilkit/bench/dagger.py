@@ -87,7 +87,7 @@ class BenchConfig:
     recover_steps: int = 5
     """HG-DAgger's auto gate: safe, agreeing expert steps before it hands back (``ilkit dagger --recover-steps``)."""
     gate_deviation: str = "action"
-    """HG-DAgger's auto gate: ``action`` (``||a_learner - a_expert||``) or ``regret`` (the expert's score gap,
+    """HG-DAgger's auto gate: ``action`` (``||a_learner - a_expert||``) or ``regret`` (the expert's score or cost gap,
     ``ilkit dagger --gate-deviation``)."""
     rollout_steps: int | None = None
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""

@@ -47,22 +47,33 @@ def action_deviation(learner_action: Any, expert_action: Any, discrete: bool = F
     return float(action_deviations(np.asarray(learner_action)[None], np.asarray(expert_action)[None], discrete)[0])
 
 
-def regret_deviation(expert: Any) -> Deviation:
-    """The expert's own measure of a discrete choice: ``scores[a_expert] - scores[a_learner]`` (>= 0).
+def regret_deviation(expert: Any, discrete: bool = True) -> Deviation:
+    """The expert's own measure of what the learner's proposal gives up at ``obs`` (0 when they agree).
 
-    ``expert.action_scores(obs)`` gives its preference for each choice, its action being the argmax
-    (Gymnasium's LunarLander heuristic has one). A differing choice the expert barely prefers scores
-    near 0, so a gate on this deviation lets harmless disagreements pass and takes over on costly ones.
-    The scores must depend on the observation alone: one expert scores for every rollout env's gate."""
-    if not callable(getattr(expert, "action_scores", None)):
-        raise IlkitError(f"--gate-deviation regret: expert {getattr(expert, 'name', expert)!r} has no action_scores "
-                         "(a discrete expert's preference per choice); use --gate-deviation action")
+    Discrete actions: ``scores[a_expert] - scores[a_learner]`` (>= 0), where ``expert.action_scores(obs)``
+    gives its preference for each choice, its action being the argmax (Gymnasium's LunarLander heuristic
+    has one). Continuous actions: ``cost(a_learner) - cost(a_expert)``, where ``expert.action_cost(obs,
+    action)`` is the expert's one-step cost of executing ``action`` at ``obs`` (Meta-World reach: how far
+    from the goal the move leaves the hand); negative when the learner's move scores better. Either way a
+    differing proposal the expert barely minds scores near 0, so a gate on this deviation lets harmless
+    disagreements pass and takes over on costly ones. Scores and costs must depend on the observation
+    alone: one expert scores for every rollout env's gate."""
+    name = getattr(expert, "name", expert)
+    if discrete:
+        if not callable(getattr(expert, "action_scores", None)):
+            raise IlkitError(f"--gate-deviation regret: expert {name!r} has no action_scores "
+                             "(a discrete expert's preference per choice); use --gate-deviation action")
 
-    def deviation(obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> float:
-        scores = np.asarray(expert.action_scores(obs), np.float64)
-        return float(scores[int(np.asarray(expert_action).reshape(-1)[0])] - scores[int(np.asarray(learner_action).reshape(-1)[0])])
+        def deviation(obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> float:
+            scores = np.asarray(expert.action_scores(obs), np.float64)
+            return float(scores[int(np.asarray(expert_action).reshape(-1)[0])] - scores[int(np.asarray(learner_action).reshape(-1)[0])])
 
-    return deviation
+        return deviation
+    cost = getattr(expert, "action_cost", None)
+    if not callable(cost):
+        raise IlkitError(f"--gate-deviation regret: expert {name!r} has no action_cost "
+                         "(a continuous expert's one-step cost of an action; metaworld/reach-v3 has one); use --gate-deviation action")
+    return lambda obs, learner_action, expert_action: float(cost(obs, learner_action) - cost(obs, expert_action))
 
 
 class AutoGate:

@@ -83,6 +83,28 @@ def reach_risk(obs: Any) -> bool:
 RISKS = {"reach-v3": reach_risk}
 """Tasks with a risk predicate for HG-DAgger's auto gate."""
 
+ACTION_SCALE = 0.01
+"""Meta-World's mocap travel (m) per unit of a position action (``SawyerXYZEnv.action_scale``)."""
+
+
+def reach_action_cost(obs: Any, action: Any) -> float:
+    """reach-v3's expert's one-step cost of ``action`` at ``obs``: the hand's distance to the goal after the
+    commanded move, in full steps (``ACTION_SCALE``), the move clipped to the action space as the env does.
+
+    The scripted expert steers the hand straight at the goal, so the gap between two actions' costs is the
+    progress one gives up against the other (``--gate-deviation regret``): a learner's proposal that is off
+    by 0.2 sideways while the hand is far away gives up about 0.02 of a step, one that turns back gives up
+    up to 2. It is at most the actions' distance (triangle inequality), so at equal ``tau`` the regret gate
+    takes over on a subset of the action gate's steps.
+    """
+    o = np.asarray(obs, dtype=np.float64).reshape(-1)
+    move = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:3], -1.0, 1.0) * ACTION_SCALE
+    return float(np.linalg.norm(o[HAND] + move - o[GOAL]) / ACTION_SCALE)
+
+
+COSTS = {"reach-v3": reach_action_cost}
+"""Tasks whose scripted expert has a one-step action cost (``--gate-deviation regret``)."""
+
 
 def _import_metaworld(env: str) -> Any:
     # MuJoCo picks its GL backend at import; without a display only EGL works (software llvmpipe is fine).
@@ -188,6 +210,7 @@ class MetaWorldExpert:
         self.name = f"metaworld-{task}-scripted"
         self.policy = policies.ENV_POLICY_MAP[task]()
         self.low, self.high = env.action_space.low, env.action_space.high
+        self.action_cost = COSTS.get(task)  # None where the task has none: the regret gate says so in one line
 
     def reset(self, *, seed: int | None = None) -> None:
         pass  # the scripted policies are deterministic and stateless
