@@ -26,7 +26,9 @@ moves away from the goal, before the fingertips are there. Reach measures succes
 centre, 4.5 cm below the hand the observation reports, and the scripted expert steers the hand onto
 the goal; so the fingertips end 4.5 cm from it, inside the 5 cm radius by 5 mm. A learner whose hand
 stops 1-3 cm short of the goal therefore fails, while its actions stay within a few hundredths of
-the expert's (too close for an action-deviation gate to tell from noise).
+the expert's (too close for an action-deviation gate to tell from noise). Its expert also costs an
+action (``reach_action_cost``, for ``--gate-deviation regret``): the hand's distance to the goal after
+the move.
 """
 
 from __future__ import annotations
