@@ -95,7 +95,7 @@ def reach_action_cost(obs: Any, action: Any) -> float:
 
     The scripted expert steers the hand straight at the goal, so the gap between two actions' costs is the
     progress one gives up against the other (``--gate-deviation regret``): a learner's proposal that is off
-    by 0.2 sideways while the hand is far away gives up about 0.02 of a step, one that turns back gives up
+    by 0.2 sideways while the hand is 10 cm away gives up about 0.002 of a step, one that turns back gives
     up to 2. It is at most the actions' distance (triangle inequality), so at equal ``tau`` the regret gate
     takes over on a subset of the action gate's steps.
     """
