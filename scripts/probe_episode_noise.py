@@ -16,6 +16,8 @@ is not an ilkit option: there it made BC worse and DAgger's rounds fell as befor
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
+from typing import Iterator
 
 import numpy as np
 import torch
@@ -58,14 +60,23 @@ def _act(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         self.policy = policy
 
 
+@contextmanager
+def held_noise() -> Iterator[None]:
+    """Within it, every ``PolicyAgent`` draws its policy's noise once per episode (the patch is undone after)."""
+    saved = controller.Controller.__init__, controller.Controller.act, rollout.PolicyAgent.reset
+    controller.Controller.__init__, controller.Controller.act, rollout.PolicyAgent.reset = _init, _act, _reset
+    try:
+        yield
+    finally:
+        controller.Controller.__init__, controller.Controller.act, rollout.PolicyAgent.reset = saved
+
+
 def main() -> None:
-    controller.Controller.__init__ = _init
-    controller.Controller.act = _act
-    rollout.PolicyAgent.reset = _reset
     from ilkit.cli import main as ilkit_main
 
     sys.argv = ["ilkit", *sys.argv[1:]]
-    ilkit_main()
+    with held_noise():
+        ilkit_main()
 
 
 if __name__ == "__main__":

@@ -120,3 +120,33 @@ def test_probe_regret_scores_each_rollout_state_by_the_experts_own_scores(tmp_pa
     monkeypatch.setattr(sys, "argv", ["probe_regret", str(tmp_path / "run"), "--taus", "0.05"])
     script.main()
     assert capsys.readouterr().out.splitlines()[0] == "round  states  differ  regret>0.05  expert_steps"
+
+
+def test_probe_episode_noise_holds_a_sampling_heads_draw_for_an_episode():
+    from ilkit.data.normalizer import Normalizer
+    from ilkit.execute.controller import Controller
+    from ilkit.execute.rollout import PolicyAgent
+    from ilkit.policies.config import PolicyConfig
+    from ilkit.policies.policy import build_policy
+
+    script = load_script("probe_episode_noise")
+    rng = np.random.default_rng(0)
+    norm = Normalizer.fit({"observation.state": rng.normal(size=(50, 3)), "action": rng.normal(size=(50, 1))},
+                          {"observation.state": "mean_std", "action": "min_max"})
+    torch.manual_seed(0)
+    policy = build_policy(PolicyConfig(head="mdn", obs_shape=(3,), hidden=16, depth=1), norm)
+    obs, live = np.zeros((2, 3), np.float32), np.ones(2, dtype=bool)
+
+    def episode(agent, seeds):
+        for slot, s in enumerate(seeds):
+            agent.reset(slot, s)
+        return np.stack([agent.act(obs, live) for _ in range(3)])  # (3 steps, 2 envs, 1)
+
+    with script.held_noise():
+        agent = PolicyAgent(policy, 2, seed=0)
+        held = episode(agent, [5, 6])
+        again = episode(agent, [6, 5])
+    assert np.all(held == held[0])  # the same state, the same draw: the same action at every step
+    assert held[0, 0, 0] != held[0, 1, 0] and np.array_equal(again[0], held[0][::-1])  # the draw follows the episode's seed
+    plain = episode(PolicyAgent(policy, 2, seed=0), [5, 6])
+    assert Controller.act is not script._act and not np.all(plain == plain[0])  # undone after: a fresh draw per step
