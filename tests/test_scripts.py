@@ -150,3 +150,23 @@ def test_probe_episode_noise_holds_a_sampling_heads_draw_for_an_episode():
     assert held[0, 0, 0] != held[0, 1, 0] and np.array_equal(again[0], held[0][::-1])  # the draw follows the episode's seed
     plain = episode(PolicyAgent(policy, 2, seed=0), [5, 6])
     assert Controller.act is not script._act and not np.all(plain == plain[0])  # undone after: a fresh draw per step
+
+
+def test_probe_ensemble_eval_scores_a_rounds_members_and_their_mean(tmp_path, monkeypatch, capsys):
+    from ilkit.data import Dataset
+
+    script = load_script("probe_ensemble_eval")
+    rows = small_run(tmp_path / "run", eval_episodes=3)
+    monkeypatch.setattr(sys, "argv", ["probe_ensemble_eval", "run", str(tmp_path / "run"), "--rounds", "1", "--episodes", "3"])
+    script.main()
+    [out] = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
+    assert out["point"] == "round 1" and out["expert_labels"] == rows[1]["expert_labels"]
+    assert out["members"] == rows[1]["success_rates"]  # the run's own evaluation episodes, member by member
+    assert 0.0 <= out["ensemble"] <= 1.0
+    monkeypatch.setattr(sys, "argv", ["probe_ensemble_eval", "bc", "fork", "--demos", "1,2", "--data-seed", "0", "--train-seeds", "2",
+                                      "--steps", "10", "--hidden", "16", "--depth", "1", "--work", str(tmp_path / "bc"), "--episodes", "2"])
+    script.main()
+    bc = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
+    lengths = [e.length for e in Dataset(tmp_path / "bc" / "demos").episodes]
+    assert [b["point"] for b in bc] == ["bc 1 demos", "bc 2 demos"] and [b["expert_labels"] for b in bc] == [lengths[0], sum(lengths)]
+    assert all(len(b["members"]) == 2 for b in bc)
