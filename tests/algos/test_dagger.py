@@ -99,6 +99,44 @@ def test_record_rollout_writes_only_expert_segments_with_exact_tags(tmp_path):
     np.testing.assert_array_equal(rec.extra["expert_acted"][:, 0], acted)
 
 
+def test_record_rollout_labels_the_learner_steps_before_each_take_over_when_asked(tmp_path):
+    run = DaggerRun(DaggerConfig(env="track", gate="auto", **TINY), tmp_path / "run")
+    corr, roll = buffers(tmp_path / "run", run.info)
+    T = 13
+    acted = np.array([0, 1, 1, 0, 0, 0, 0, 0, 1, 0, 1, 1, 0], bool)  # take-overs [1, 3), [8, 9), [10, 12)
+    obs = np.arange(T * 2, dtype=np.float32).reshape(T, 2)
+    ea, la = np.linspace(0, 1, T, dtype=np.float32)[:, None], np.full((T, 1), -0.5, np.float32)
+    res = EpisodeResult(index=0, seed=42, obs=obs, actions=np.where(acted[:, None], ea, la), rewards=np.zeros(T, np.float32),
+                        terminated=np.zeros(T, bool), truncated=np.eye(1, T, T - 1, dtype=bool)[0], info={},
+                        extras={"expert_action": ea, "learner_action": la, "expert_acted": acted})
+    st = record_rollout(res, corr, roll, round_index=1, gated=True, pre_steps=2, interface="scripted", tau=0.3, discrete=False,
+                        label_pre_steps=3)
+    # three steps before each take-over, never before the episode or back into the previous take-over
+    assert st["pre_label_segments"] == [[0, 1], [5, 8], [9, 10]] and st["labels"] == 5 + 5
+    assert st["intervention_segments"] == [[1, 3], [8, 9], [10, 12]] and st["pre_intervention_steps"] == [0, 6, 7, 9]
+    assert [(m.source, m.length) for m in corr.episodes] == [("intervention", 2), ("intervention", 1), ("intervention", 2),
+                                                              ("policy", 1), ("policy", 3), ("policy", 1)]
+    ep = corr.load_episode(4)
+    np.testing.assert_array_equal(ep.obs, obs[5:8])
+    np.testing.assert_array_equal(ep.action, ea[5:8])  # the expert's labels at the learner's own states
+    assert ep.meta.tags["pre_label_start"] == 5 and roll.episodes[0].tags["corrections"] == [0, 1, 2, 3, 4, 5]
+    none = record_rollout(res, corr, roll, round_index=1, gated=True, pre_steps=2, interface="scripted", tau=0.3, discrete=False)
+    assert none["labels"] == 5 and "pre_label_segments" not in none  # the default: HG-DAgger's take-overs only
+
+
+def test_a_gated_run_counts_and_trains_on_the_pre_take_over_labels(tmp_path):
+    with pytest.raises(IlkitError, match="--label-pre-steps >= 0"):
+        DaggerRun(DaggerConfig(env="track", gate="auto", label_pre_steps=-1, **TINY), tmp_path / "bad")
+    cfg = DaggerConfig(env="track", gate="auto", tau=1.0, recover_steps=1, label_pre_steps=2, rounds=1, episodes_per_round=3, **TINY)
+    rows = DaggerRun(cfg, tmp_path / "run").run()
+    corr = Dataset(tmp_path / "run" / "corrections")
+    rolls = [e.tags for e in Dataset(tmp_path / "run" / "rollouts").episodes]
+    pre = sum(e - s for t in rolls for s, e in t.get("pre_label_segments", []))
+    assert pre > 0 and rows[-1]["correction_labels"] == sum(m.length for m in corr.episodes) == sum(t["labels"] for t in rolls)
+    assert sum(m.length for m in corr.episodes if m.source == "policy") == pre
+    assert sorted(i for t in rolls for i in t["corrections"]) == list(range(len(corr.episodes)))  # all committed: all trained on
+
+
 def test_record_rollout_with_a_query_mask_writes_only_the_queried_steps(tmp_path):
     run = DaggerRun(DaggerConfig(env="track", **TINY), tmp_path / "run")
     corr, roll = buffers(tmp_path / "run", run.info)

@@ -49,13 +49,15 @@ def pre_intervention_flags(segments: list[tuple[int, int]], length: int, pre_ste
 
 
 def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_index: int, gated: bool,
-                   pre_steps: int, interface: str, tau: float, discrete: bool, label_mask: np.ndarray | None = None) -> dict[str, Any]:
+                   pre_steps: int, interface: str, tau: float, discrete: bool, label_mask: np.ndarray | None = None,
+                   label_pre_steps: int = 0) -> dict[str, Any]:
     """Writes one rollout's corrections, then its rollouts line (the commit point); returns its stats.
 
-    Gated: the expert-driven segments. Otherwise every step, or with ``label_mask`` (T,) only the
-    queried steps and those where the expert acted (a beta mixture's expert steps: the expert gave
-    that action, so it is a label), as runs of consecutive steps (their [start, end) pairs in the
-    tags: ``query_segments``)."""
+    Gated: the expert-driven segments, and with ``label_pre_steps`` N > 0 also the N learner steps
+    before each (source ``policy``, the expert's labels at them; ``pre_label_segments`` in the tags).
+    Otherwise every step, or with ``label_mask`` (T,) only the queried steps and those where the expert
+    acted (a beta mixture's expert steps: the expert gave that action, so it is a label), as runs of
+    consecutive steps (their [start, end) pairs in the tags: ``query_segments``)."""
     ea, la, acted = res.extras["expert_action"], res.extras["learner_action"], res.extras["expert_acted"].astype(bool)
     T = res.length
     if gated:
@@ -70,14 +72,22 @@ def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_in
                                 success=None, tags={**base, "segment": k, "intervention_start": s, "intervention_end": e},
                                 extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
         indices.append(meta.index)
+    relabelled = intervention_segments(pre_intervention_flags(segments, T, label_pre_steps)) if gated and label_pre_steps else []
+    for s, e in relabelled:
+        meta = corr.add_episode(res.obs[s:e], ea[s:e], res.rewards[s:e], res.terminated[s:e], res.truncated[s:e], source="policy",
+                                interface=interface, seed=res.seed, success=None, tags={**base, "pre_label_start": s, "pre_label_end": e},
+                                extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
+        indices.append(meta.index)
     pre = pre_intervention_flags(segments, T, pre_steps) if gated else np.zeros(T, dtype=bool)
     dev = action_deviations(la, ea, discrete)
-    stats = {**base, "corrections": indices, "labels": int(sum(e - s for s, e in segments)),
+    stats = {**base, "corrections": indices, "labels": int(sum(e - s for s, e in segments + relabelled)),
              "intervention_segments": [[s, e] for s, e in segments] if gated else [],
              "pre_intervention_steps": np.flatnonzero(pre).tolist(), "disagree_steps": int((dev > tau).sum()),
              "steps": T, "expert_steps": int(acted.sum()), "return": res.total_return}
     if label_mask is not None and not gated:
         stats["query_segments"] = [[s, e] for s, e in segments]
+    if relabelled:
+        stats["pre_label_segments"] = [[s, e] for s, e in relabelled]
     roll.add_episode(res.obs, res.actions, res.rewards, res.terminated, res.truncated, source="policy", interface="scripted",
                      success=res.success, seed=res.seed, tags=stats,
                      extra={"action.expert": ea, "action.learner": la, "expert_acted": acted, "pre_intervention": pre})

@@ -84,8 +84,9 @@ class DaggerRun:
         TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr)
         if cfg.finetune_steps is not None:
             TrainConfig(steps=cfg.finetune_steps, batch_size=cfg.batch_size, lr=cfg.lr)
-        if not cfg.tau >= 0 or cfg.pre_steps < 0:
-            raise IlkitError(f"--tau must be >= 0 and --pre-steps >= 0, got {cfg.tau} and {cfg.pre_steps}")
+        if not cfg.tau >= 0 or cfg.pre_steps < 0 or cfg.label_pre_steps < 0:
+            raise IlkitError(f"--tau must be >= 0, --pre-steps and --label-pre-steps >= 0, got {cfg.tau}, {cfg.pre_steps} "
+                             f"and {cfg.label_pre_steps}")
         if cfg.data is not None:  # the demos must be of this env, with its observations and actions
             ds = Dataset(cfg.data)
             if ds.info.env_id != cfg.env or ds.info.features[OBS] != self.info.obs or ds.info.features[ACTION] != self.info.action:
@@ -289,7 +290,7 @@ class DaggerRun:
 
                 def on_episode(res: EpisodeResult) -> None:
                     st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
-                                        interface=self.interface, tau=cfg.tau, discrete=self.discrete,
+                                        label_pre_steps=cfg.label_pre_steps, interface=self.interface, tau=cfg.tau, discrete=self.discrete,
                                         label_mask=None if asker is None else asker(res.obs))
                     round_stats.append(st)
                     if self.on_rollout is not None:

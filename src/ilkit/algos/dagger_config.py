@@ -107,6 +107,10 @@ class DaggerConfig:
     action deviation."""
     pre_steps: int = 5
     """Learner steps before an intervention tagged ``pre_intervention``."""
+    label_pre_steps: int = 0
+    """Gated runs: the expert also labels the last N learner steps before each take-over (at most back to
+    the previous one's end), which are added as corrections of source ``policy`` and count as labels, as
+    plain DAgger's are; 0: only the expert-driven segments, as HG-DAgger does."""
     rollout_steps: int | None = None
     """Cap on the steps of each learner rollout (None: the env's own limit); evaluation is never capped.
     A rollout that has not ended by then is truncated, so a stalled learner costs at most this many labels."""

@@ -55,7 +55,7 @@ SEED_SET = ("seed", "repeats")
 """BenchConfig fields a ``resume`` may also change where the workdir holds one folder per seed (``repeats``
 > 1 before and now): to a subset of its seeds (e.g. three of nine: their mean and verdicts), or to more
 repeats from the same first seed (the new seeds are run, the kept ones reused)."""
-ADDED_SETTINGS = {"gate_deviation": "action"}
+ADDED_SETTINGS = {"gate_deviation": "action", "label_pre_steps": 0}
 """BenchConfig fields added after benches were kept, with the value an older bench.json (which lacks them) ran."""
 REPEAT_STRIDE = 1_000_000
 """Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
@@ -89,6 +89,8 @@ class BenchConfig:
     gate_deviation: str = "action"
     """HG-DAgger's auto gate: ``action`` (``||a_learner - a_expert||``) or ``regret`` (the expert's score or cost gap,
     ``ilkit dagger --gate-deviation``)."""
+    label_pre_steps: int = 0
+    """HG-DAgger: the expert also labels the last N learner steps before each take-over (``ilkit dagger --label-pre-steps``)."""
     rollout_steps: int | None = None
     """Cap on each DAgger / HG-DAgger learner rollout (None: the env's limit)."""
     beta: str = "constant:0"
@@ -125,6 +127,7 @@ class BenchConfig:
         bad += [f"--tau {self.tau}"] if not self.tau > 0 else []
         bad += [f"--gate-window {self.gate_window}"] if self.gate_window < 1 else []
         bad += [f"--recover-steps {self.recover_steps}"] if self.recover_steps < 1 else []
+        bad += [f"--label-pre-steps {self.label_pre_steps}"] if self.label_pre_steps < 0 else []
         if self.gate_deviation not in DEVIATIONS:
             raise IlkitError(f"bench dagger: --gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
@@ -203,6 +206,7 @@ def env_rows(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
                                 beta=cfg.beta, query=cfg.query if method == "dagger" else "all", retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
                                 eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk, gate_deviation=cfg.gate_deviation,
+                                label_pre_steps=cfg.label_pre_steps if method == "hg-dagger" else 0,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in interactive_rows(dcfg, root / f"{method}-{folder_name(sampler)}"):
