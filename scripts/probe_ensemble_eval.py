@@ -11,8 +11,9 @@ with every policy evaluated on the same episodes. Two modes::
 
 ``run`` reads RUNDIR/round_NNN (member 0) and its train_seed_J folders; ``bc`` trains as the bench does
 (the first N demos of seeds S, S + 1, ... collected into ``--work``, policy j from seed S + 1000 j) and
-keeps nothing but the demos. Each line: the point, its labels, each member's success, their mean, and
-the ensemble's success.
+keeps nothing but the demos. Each line (JSON): the point, its labels, each member's success, their mean,
+the ensemble's success, and the episodes lost: by any member, by all of them, by the ensemble (counts),
+with each one's lost seeds.
 """
 
 from __future__ import annotations
@@ -30,17 +31,19 @@ from ilkit.policies.checkpoint import load_policy
 from ilkit.policies.ensemble import Ensemble
 
 
-def score(members: list, env: str, episodes: int, seed: int, env_kwargs: dict) -> tuple[list[float], float]:
-    """Each member's success rate and the mean ensemble's, all on episodes seed..seed+episodes-1."""
-    each = [evaluate_policy(m, env, episodes, seed=seed, env_kwargs=env_kwargs)[0].success_rate for m in members]
-    together = evaluate_policy(Ensemble(members, combine="mean"), env, episodes, seed=seed, env_kwargs=env_kwargs)[0].success_rate
-    return each, together
+def score(members: list, env: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
+    """Each member's success rate and lost seeds, and the mean ensemble's, all on episodes seed..seed+episodes-1."""
+    reports = [evaluate_policy(m, env, episodes, seed=seed, env_kwargs=env_kwargs)[0] for m in members]
+    together = evaluate_policy(Ensemble(members, combine="mean"), env, episodes, seed=seed, env_kwargs=env_kwargs)[0]
+    lost = [set(r.failed_seeds) for r in reports]
+    return {"members": [r.success_rate for r in reports], "members_mean": round(sum(r.success_rate for r in reports) / len(reports), 4),
+            "ensemble": together.success_rate, "lost_by_any": len(set.union(*lost)), "lost_by_all": len(set.intersection(*lost)),
+            "lost_by_ensemble": len(together.failed_seeds), "members_lost": [r.failed_seeds for r in reports],
+            "ensemble_lost": together.failed_seeds}
 
 
-def line(point: str, labels: int, each: list[float], together: float) -> str:
-    mean = sum(each) / len(each)
-    return json.dumps({"point": point, "expert_labels": labels, "members": each, "members_mean": round(mean, 4),
-                       "ensemble": together})
+def line(point: str, labels: int, scores: dict) -> str:
+    return json.dumps({"point": point, "expert_labels": labels, **scores})
 
 
 def run_mode(args: argparse.Namespace) -> None:
@@ -50,8 +53,8 @@ def run_mode(args: argparse.Namespace) -> None:
     for k in [int(x) for x in args.rounds.split(",")] if args.rounds else sorted(rounds):
         base = root / f"round_{k:03d}"
         members = [load_policy(base)] + [load_policy(base / f"train_seed_{j}") for j in range(1, cfg["train_seeds"])]
-        each, together = score(members, cfg["env"], args.episodes, args.seed, cfg["env_kwargs"])
-        print(line(f"round {k}", rounds[k]["expert_labels"], each, together), flush=True)
+        print(line(f"round {k}", rounds[k]["expert_labels"], score(members, cfg["env"], args.episodes, args.seed, cfg["env_kwargs"])),
+              flush=True)
 
 
 def bc_mode(args: argparse.Namespace) -> None:
@@ -65,8 +68,8 @@ def bc_mode(args: argparse.Namespace) -> None:
             tcfg = TrainConfig(steps=args.steps, batch_size=256, seed=args.data_seed + TRAIN_SEED_STRIDE * j, progress=False)
             pol, _ = train_on_dataset(ds, "mse", tcfg, None, episodes=list(range(n)), hidden=args.hidden, depth=args.depth)
             members.append(pol)
-        each, together = score(members, args.env, args.episodes, args.seed, {})
-        print(line(f"bc {n} demos", sum(m.length for m in ds.episodes[:n]), each, together), flush=True)
+        print(line(f"bc {n} demos", sum(m.length for m in ds.episodes[:n]), score(members, args.env, args.episodes, args.seed, {})),
+              flush=True)
 
 
 def main() -> None:

@@ -162,7 +162,10 @@ def test_probe_ensemble_eval_scores_a_rounds_members_and_their_mean(tmp_path, mo
     [out] = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
     assert out["point"] == "round 1" and out["expert_labels"] == rows[1]["expert_labels"]
     assert out["members"] == rows[1]["success_rates"]  # the run's own evaluation episodes, member by member
-    assert 0.0 <= out["ensemble"] <= 1.0
+    assert 0.0 <= out["ensemble"] <= 1.0 and out["lost_by_ensemble"] == len(out["ensemble_lost"]) == round(3 * (1 - out["ensemble"]))
+    lost = [set(x) for x in out["members_lost"]]
+    assert out["lost_by_any"] == len(lost[0] | lost[1]) >= out["lost_by_all"] == len(lost[0] & lost[1])
+    assert [len(x) for x in lost] == [round(3 * (1 - r)) for r in out["members"]]
     monkeypatch.setattr(sys, "argv", ["probe_ensemble_eval", "bc", "fork", "--demos", "1,2", "--data-seed", "0", "--train-seeds", "2",
                                       "--steps", "10", "--hidden", "16", "--depth", "1", "--work", str(tmp_path / "bc"), "--episodes", "2"])
     script.main()
