@@ -10,8 +10,8 @@ with every policy evaluated on the same episodes. Two modes::
         [--train-seeds 3] [--work DIR] [--episodes 120] [--seed 1000]
 
 ``run`` reads RUNDIR/round_NNN (member 0) and its train_seed_J folders; ``bc`` trains as the bench does
-(the first N demos of seeds S, S + 1, ... collected into ``--work``, policy j from seed S + 1000 j) and
-keeps nothing but the demos. Each line (JSON): the point, its labels, each member's success, their mean,
+(``bench.dagger.bc_policies``: the first N demos of seeds S, S + 1, ... collected into ``--work``, policy j
+from seed S + 1000 j) and keeps nothing but the demos. Each line (JSON): the point, its labels, each member's success, their mean,
 the ensemble's success, and the episodes lost: by any member, by all of them, by the ensemble (counts),
 with each one's lost seeds.
 """
@@ -22,9 +22,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE
-from ilkit.bench.dagger import ensure_demos
+from ilkit.bench.dagger import BenchConfig, bc_policies, ensure_demos
 from ilkit.data import Dataset
 from ilkit.eval.evaluate import evaluate_policy
 from ilkit.policies.checkpoint import load_policy
@@ -59,15 +57,13 @@ def run_mode(args: argparse.Namespace) -> None:
 
 def bc_mode(args: argparse.Namespace) -> None:
     demos = [int(x) for x in args.demos.split(",")]
+    cfg = BenchConfig(policy="mse", bc_demos=demos, steps=args.steps, hidden=args.hidden, depth=args.depth,
+                      train_seeds=args.train_seeds, seed=args.data_seed)
     work = Path(args.work)
     ensure_demos(args.env, work / "demos", max(demos), args.data_seed, {})
     ds = Dataset(work / "demos")
     for n in demos:
-        members = []
-        for j in range(args.train_seeds):
-            tcfg = TrainConfig(steps=args.steps, batch_size=256, seed=args.data_seed + TRAIN_SEED_STRIDE * j, progress=False)
-            pol, _ = train_on_dataset(ds, "mse", tcfg, None, episodes=list(range(n)), hidden=args.hidden, depth=args.depth)
-            members.append(pol)
+        members = list(bc_policies(args.env, cfg, ds, n))
         print(line(f"bc {n} demos", sum(m.length for m in ds.episodes[:n]), score(members, args.env, args.episodes, args.seed, {})),
               flush=True)
 

@@ -65,19 +65,17 @@ def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_in
     else:
         segments = [(0, T)] if label_mask is None else intervention_segments(np.asarray(label_mask, dtype=bool).reshape(T) | acted)
     base = {"round": round_index, "rollout_seed": res.seed}
-    indices = []
-    for k, (s, e) in enumerate(segments):
-        meta = corr.add_episode(res.obs[s:e], ea[s:e], res.rewards[s:e], res.terminated[s:e], res.truncated[s:e],
-                                source="intervention" if gated else "policy", interface=interface, seed=res.seed,
-                                success=None, tags={**base, "segment": k, "intervention_start": s, "intervention_end": e},
-                                extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
-        indices.append(meta.index)
+
+    def add(s: int, e: int, source: str, tags: dict[str, Any]) -> int:
+        """Steps [s, e) with the expert's labels as one correction episode; returns its index."""
+        return corr.add_episode(res.obs[s:e], ea[s:e], res.rewards[s:e], res.terminated[s:e], res.truncated[s:e], source=source,
+                                interface=interface, seed=res.seed, success=None, tags={**base, **tags},
+                                extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]}).index
+
+    indices = [add(s, e, "intervention" if gated else "policy", {"segment": k, "intervention_start": s, "intervention_end": e})
+               for k, (s, e) in enumerate(segments)]
     relabelled = intervention_segments(pre_intervention_flags(segments, T, label_pre_steps)) if gated and label_pre_steps else []
-    for s, e in relabelled:
-        meta = corr.add_episode(res.obs[s:e], ea[s:e], res.rewards[s:e], res.terminated[s:e], res.truncated[s:e], source="policy",
-                                interface=interface, seed=res.seed, success=None, tags={**base, "pre_label_start": s, "pre_label_end": e},
-                                extra={"action.executed": res.actions[s:e], "expert_acted": acted[s:e]})
-        indices.append(meta.index)
+    indices += [add(s, e, "policy", {"pre_label_start": s, "pre_label_end": e}) for s, e in relabelled]
     pre = pre_intervention_flags(segments, T, pre_steps) if gated else np.zeros(T, dtype=bool)
     dev = action_deviations(la, ea, discrete)
     stats = {**base, "corrections": indices, "labels": int(sum(e - s for s, e in segments + relabelled)),

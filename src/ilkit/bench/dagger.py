@@ -27,7 +27,7 @@ import re
 import tempfile
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger import DaggerRun, mean_evaluations
@@ -46,6 +46,7 @@ from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import evaluate_expert, evaluate_policy
 from ilkit.execute.executors import make_executor
+from ilkit.policies.policy import Policy
 
 SAMPLERS = ("uniform", "balanced:0.5")
 METHODS = {"dagger": "none", "hg-dagger": "auto"}  # method -> gate
@@ -250,13 +251,10 @@ def measured_bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict
     for row in measured:
         if row.get("demos") == n:
             return row
-    kw, obs_dims = env_view(env, cfg)
+    kw, _ = env_view(env, cfg)
     ds = Dataset(root / "demos")
     evs = []
-    for j in range(cfg.train_seeds):
-        tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed + TRAIN_SEED_STRIDE * j, progress=False)
-        pol, _ = train_on_dataset(ds, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
-                                  chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)
+    for pol in bc_policies(env, cfg, ds, n):
         rep, _ = evaluate_policy(pol, env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
         evs.append({"success_rate": rep.success_rate, "mean_return": rep.mean_return})
     ev = mean_evaluations(evs) if cfg.train_seeds > 1 else evs[0]
@@ -264,6 +262,16 @@ def measured_bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict
            "expert_labels": sum(m.length for m in ds.episodes[:n]), **ev}
     append_jsonl(cache, row, measured)
     return row
+
+
+def bc_policies(env: str, cfg: BenchConfig, demos: Dataset, n: int) -> Iterator[Policy]:
+    """BC's ``cfg.train_seeds`` policies on the first ``n`` episodes of ``demos`` (policy j from seed ``cfg.seed + 1000 j``),
+    one at a time as each is trained."""
+    _, obs_dims = env_view(env, cfg)
+    for j in range(cfg.train_seeds):
+        tcfg = TrainConfig(steps=cfg.steps, batch_size=256, seed=cfg.seed + TRAIN_SEED_STRIDE * j, progress=False)
+        yield train_on_dataset(demos, cfg.policy, tcfg, None, episodes=list(range(n)), hidden=cfg.hidden, depth=cfg.depth,
+                               chunk=cfg.chunk, execute=cfg.execute, obs_dims=obs_dims)[0]
 
 
 def interactive_rows(dcfg: DaggerConfig, out: Path) -> list[dict[str, Any]]:
