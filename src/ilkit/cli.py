@@ -226,6 +226,7 @@ def dagger(
     recover_steps: int = typer.Option(5, "--recover-steps", help="Auto gate: safe, agreeing steps before handing back."),
     gate_window: int = typer.Option(1, "--gate-window", help="Auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
     gate_deviation: str = typer.Option("action", "--gate-deviation", help="Auto gate: action (|a_learner - a_expert|) or regret (what the learner's proposal gives up by the expert's own scores or costs: lunarlander, metaworld/reach-v3)."),
+    gate_novelty: Optional[float] = typer.Option(None, "--gate-novelty", help="Auto gate: take over where the state is farther than R from all the learner knows (as --query novelty:R), not on deviation; tau then decides only the hand-back."),
     risk: str = typer.Option("env", "--risk", help="Auto gate: env (also take over when the env's risk predicate fires) or none."),
     pre_steps: int = typer.Option(5, "--pre-steps", help="Learner steps before an intervention tagged pre_intervention."),
     label_pre_steps: int = typer.Option(0, "--label-pre-steps", help="Gated runs: the expert also labels the last N learner steps before each take-over (counted as labels)."),
@@ -264,7 +265,7 @@ def dagger(
         cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
                            data=str(data) if data else None, init_run=str(init) if init else None,
                            episodes_per_round=episodes_per_round, beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps,
-                           sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, gate_window=gate_window, gate_deviation=gate_deviation, risk=risk, pre_steps=pre_steps,
+                           sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, gate_window=gate_window, gate_deviation=gate_deviation, gate_novelty=gate_novelty, risk=risk, pre_steps=pre_steps,
                            label_pre_steps=label_pre_steps, rollout_steps=rollout_steps, steps=steps, train_seeds=train_seeds, batch_size=batch_size, hidden=hidden, depth=depth,
                            chunk=chunk, obs_dims=parse_obs_dims(obs_dims),
                            eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))

@@ -10,7 +10,7 @@ import torch
 
 from ilkit.algos.corrections import buffers, intervention_segments, pre_intervention_flags, record_rollout
 from ilkit.algos.dagger import DaggerConfig, DaggerRun, beta_schedule
-from ilkit.algos.queries import novel_states
+from ilkit.algos.queries import NoveltyCover, novel_states
 from ilkit.data import Dataset
 from ilkit.data.normalizer import Normalizer
 from ilkit.envs.registry import make_env, make_expert
@@ -135,6 +135,40 @@ def test_a_gated_run_counts_and_trains_on_the_pre_take_over_labels(tmp_path):
     assert pre > 0 and rows[-1]["correction_labels"] == sum(m.length for m in corr.episodes) == sum(t["labels"] for t in rolls)
     assert sum(m.length for m in corr.episodes if m.source == "policy") == pre
     assert sorted(i for t in rolls for i in t["corrections"]) == list(range(len(corr.episodes)))  # all committed: all trained on
+
+
+def test_a_novelty_gated_run_takes_over_exactly_where_a_state_is_new_to_its_driver(tmp_path):
+    for bad in (dict(gate="none"), dict(gate="auto", gate_novelty=-1.0), dict(gate="auto", gate_novelty=float("nan"))):
+        with pytest.raises(IlkitError, match="--gate-novelty"):
+            DaggerConfig(env="track", **{"gate_novelty": 0.5, **bad})
+    # tau 9: no deviation ever holds control, so the expert hands back after one recovered step
+    cfg = DaggerConfig(env="track", demos=2, gate="auto", gate_novelty=0.3, tau=9.0, recover_steps=1, rounds=2,
+                       episodes_per_round=3, **{**TINY, "num_envs": 1})
+    root = tmp_path / "run"
+    run = DaggerRun(cfg, root)
+    rows = run.run()
+    assert DaggerConfig.from_json((root / "dagger.json").read_text()).gate_novelty == 0.3
+    roll, corr, demos = Dataset(root / "rollouts"), Dataset(root / "corrections"), Dataset(root / "demos")
+    takeovers = 0
+    for r in (1, 2):  # replay each round's novelty checks over its rollouts, one step at a time, in order
+        cover = NoveltyCover(load_policy(root / f"round_{r - 1:03d}"), run.training_steps(demos, corr, roll, r - 1).obs, 0.3)
+        for i in [i for i, m in enumerate(roll.episodes) if m.tags["round"] == r]:
+            ep = roll.load_episode(i)
+            acted, driving = ep.extra["expert_acted"].astype(bool).reshape(-1), True
+            for t, o in enumerate(ep.obs):
+                if driving:
+                    assert acted[t] == cover.novel(o), (r, i, t)
+                    takeovers += int(acted[t])
+                if acted[t]:
+                    cover.add(o)
+                driving = not acted[t]
+        assert rows[r]["interventions"] > 0
+    assert takeovers == sum(r["interventions"] for r in rows[1:])
+    assert rows[-1]["correction_labels"] == sum(m.length for m in corr.episodes) < sum(r["rollout_steps"] for r in rows[1:])
+    expert = TrackExpert()
+    for ep in corr.iter_episodes():
+        assert ep.meta.source == "intervention"
+        np.testing.assert_allclose(ep.action, np.stack([expert.act(o) for o in ep.obs]), atol=1e-6)
 
 
 def test_record_rollout_with_a_query_mask_writes_only_the_queried_steps(tmp_path):

@@ -157,17 +157,18 @@ def test_bench_dagger_methods_rollout_cap_beta_retrain_risk_and_gate(tmp_path):
     cfg = BenchConfig.quick()
     cfg.env_kwargs, cfg.methods, cfg.rollout_steps, cfg.beta = {"horizon": 10}, ("dagger",), 4, "constant:0.5"
     cfg.retrain, cfg.finetune_steps, cfg.risk, cfg.gate_window, cfg.recover_steps = "finetune", 5, "none", 3, 2
+    cfg.gate_novelty = 0.5  # read by HG-DAgger only
     rows, verdict, _ = run_bench(["track"], cfg, tmp_path)
     assert {r["method"] for r in rows} == {"bc", "dagger"} and [v["method"] for v in verdict] == ["dagger"] * 2
     run = tmp_path / "track" / "dagger-uniform"
     assert {m.length for m in Dataset(run / "rollouts").episodes} == {4}  # cut at --rollout-steps; the horizon is 10
     saved = json.loads((run / "dagger.json").read_text())
     assert (saved["beta"], saved["retrain"], saved["finetune_steps"], saved["risk"]) == ("constant:0.5", "finetune", 5, "none")
-    assert (saved["gate_window"], saved["recover_steps"]) == (3, 2)
+    assert (saved["gate_window"], saved["recover_steps"], saved["gate_novelty"]) == (3, 2, None)
     assert [json.loads(x)["beta"] for x in (run / "rounds.jsonl").read_text().splitlines()] == [None, 0.5]
     for bad in (dict(methods=("bc",)), dict(methods=()), dict(rollout_steps=0), dict(beta="constant:2"), dict(retrain="warm"),
-                dict(finetune_steps=5), dict(risk="always"), dict(recover_steps=0), dict(gate_deviation="score")):
-        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps|--risk|--recover-steps|--gate-deviation"):
+                dict(finetune_steps=5), dict(risk="always"), dict(recover_steps=0), dict(gate_deviation="score"), dict(gate_novelty=-1.0)):
+        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps|--risk|--recover-steps|--gate-deviation|--gate-novelty"):
             BenchConfig(**bad)
 
 

@@ -62,6 +62,40 @@ def test_a_window_takes_over_on_sustained_disagreement_only():
         AutoGate(tau=0.5, window=0)
 
 
+class KnownPoints:
+    """A novelty check on 1-D states: novel when farther than ``radius`` from every known point."""
+
+    def __init__(self, known, radius):
+        self.known, self.radius, self.asked = list(known), radius, []
+
+    def novel(self, obs):
+        self.asked.append(float(obs[0]))
+        return min(abs(float(obs[0]) - k) for k in self.known) > self.radius
+
+    def add(self, obs):
+        self.known.append(float(obs[0]))
+
+
+def test_a_novelty_gate_takes_over_at_new_states_and_learns_what_the_expert_showed():
+    cover = KnownPoints([0.0], radius=0.5)
+    g = AutoGate(tau=0.3, recover_steps=2, novelty=cover)
+    states = [0.2, 0.4, 1.0, 1.2, 1.3, 1.4, 1.5, 2.5, 1.1]
+    learner = [9.0, 9.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # far off the expert at known states: no take-over
+    out = [g.update(np.array([x]), np.array([a]), np.zeros(1)) for x, a in zip(states, learner)]
+    # 1.0 is new: the expert takes over there and drives 1.2 (recovered 1); at 1.3 (recovered 2) it hands
+    # back; 1.4 and 1.5 are within 0.5 of 1.2, 2.5 is new, and 1.1 is the first recovered step after it
+    assert out == [False, False, True, True, False, False, False, True, True]
+    assert cover.known == [0.0, 1.0, 1.2, 2.5, 1.1]  # every state the expert controlled, and only those
+    assert cover.asked == [0.2, 0.4, 1.0, 1.4, 1.5, 2.5]  # novelty is asked only while the learner drives
+    g.reset()
+    gate = AutoGate(tau=0.3, recover_steps=1, novelty=KnownPoints([0.0], 0.5), risk=lambda obs: obs[0] < 0)
+    assert gate.update(np.array([-0.1]), np.zeros(1), np.zeros(1))  # the risk predicate still takes over
+    gate = AutoGate(tau=0.3, recover_steps=2, novelty=KnownPoints([0.0], 0.5))
+    # a deviation does not take over, but it does hold control: the hand-back needs agreeing steps
+    assert [gate.update(np.array([x]), np.array([a]), np.zeros(1)) for x, a in [(1.0, 1.0), (1.0, 1.0), (1.0, 0.0), (1.0, 0.0)]] \
+        == [True, True, True, False]
+
+
 class ScoredExpert:
     """Scores read from the observation: obs = the four choices' scores."""
 

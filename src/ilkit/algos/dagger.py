@@ -35,7 +35,7 @@ import torch
 from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
 from ilkit.algos.corrections import buffers, concat_steps, record_rollout
 from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule  # re-exported: the run's API
-from ilkit.algos.queries import Asker, EnsembleAsker, NoveltyAsker, check_query
+from ilkit.algos.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover, check_query
 from ilkit.collect.gates import AutoGate, action_deviations, make_gate, regret_deviation
 from ilkit.collect.recorder import collect, dataset_info_for
 from ilkit.data.dataset import Dataset, StepArrays
@@ -69,6 +69,7 @@ class DaggerRun:
         expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
         self.interface = getattr(expert, "interface", "scripted")
         self.deviation = regret_deviation(expert, self.discrete) if config.gate_deviation == "regret" else None
+        self.cover: NoveltyCover | None = None  # with gate_novelty: the round's known states, shared by its gates
         if config.gate != "none":  # a human gate or a bad gate setting fails here, before any work, in one line
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
@@ -208,7 +209,7 @@ class DaggerRun:
         """A fresh gate of this run's settings (one per rollout env)."""
         cfg = self.cfg
         return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
-                         window=cfg.gate_window, deviation=self.deviation)
+                         window=cfg.gate_window, deviation=self.deviation, novelty=self.cover)
 
     def asker(self, round_index: int, known: StepArrays) -> Asker | None:
         """Round ``round_index + 1``'s query rule (None: label every visited state), built on round
@@ -287,6 +288,8 @@ class DaggerRun:
                 todo = [s for s in seeds if s not in done]
 
                 asker = self.asker(r - 1, self.training_steps(demos, corr, roll, r)) if todo else None
+                if todo and cfg.gate_novelty is not None:  # what round r - 1's driver knows, then this round's labels
+                    self.cover = NoveltyCover(prev, self.training_steps(demos, corr, roll, r).obs, cfg.gate_novelty, "--gate-novelty")
 
                 def on_episode(res: EpisodeResult) -> None:
                     st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,

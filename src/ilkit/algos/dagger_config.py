@@ -4,6 +4,7 @@ that ``ilkit dagger`` and ``ilkit bench dagger`` share."""
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
@@ -102,6 +103,11 @@ class DaggerConfig:
     the expert's own measure (discrete experts with ``action_scores``, e.g. lunarlander's heuristic: the
     score gap; continuous ones with ``action_cost``, e.g. metaworld/reach-v3's: the cost gap), so ``tau``
     is in the expert's units. The per-round ``disagreement`` is ``action``'s either way."""
+    gate_novelty: float | None = None
+    """Auto gate: take over where the state is new to the learner, farther than R from every state the driving
+    policy was trained on and every state the expert controlled earlier in the round (as ``--query
+    novelty:R`` measures it), instead of where it deviates by more than ``tau``, which then decides only
+    the hand-back (ThriftyDAgger's novelty gate). None: take over on deviation."""
     risk: str = "env"
     """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
     action deviation."""
@@ -150,6 +156,8 @@ class DaggerConfig:
             raise IlkitError(f"--gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
         if self.gate_window < 1:
             raise IlkitError(f"--gate-window must be >= 1, got {self.gate_window}")
+        if self.gate_novelty is not None and (self.gate != "auto" or not math.isfinite(self.gate_novelty) or self.gate_novelty < 0):
+            raise IlkitError(f"--gate-novelty {self.gate_novelty}: needs --gate auto and a radius >= 0")
         if self.rollout_steps is not None and self.rollout_steps < 1:
             raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:

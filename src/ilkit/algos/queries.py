@@ -66,20 +66,37 @@ class EnsembleAsker:
         return self.ensemble.disagreement(torch.from_numpy(np.asarray(obs)[idx]).float()).numpy() > self.threshold
 
 
-class NoveltyAsker:
-    """Asks where a state is farther than ``radius`` from every state known so far: the training data's,
-    then each asked one. Distances are in ``policy``'s normalized observation (the dimensions it reads)."""
+class NoveltyCover:
+    """The states known to the learner: those it was trained on, then each added one. A state is novel when it
+    is farther than ``radius`` from all of them, in ``policy``'s normalized observation (the dimensions it
+    reads). HG-DAgger's novelty gate (``AutoGate(novelty=...)``) asks it one state at a time."""
 
-    def __init__(self, policy: Policy, known_obs: np.ndarray, radius: float) -> None:
+    def __init__(self, policy: Policy, known_obs: np.ndarray, radius: float, option: str = "--query novelty") -> None:
         if len(policy.config.obs_shape) != 1:
-            raise IlkitError(f"--query novelty:{radius}: needs vector observations, not shape {tuple(policy.config.obs_shape)}")
+            raise IlkitError(f"{option} {radius}: needs vector observations, not shape {tuple(policy.config.obs_shape)}")
         self.policy, self.radius = policy, radius
         self.known = self.read(known_obs)
+        self.pending: list[np.ndarray] = []
 
     def read(self, obs: np.ndarray) -> np.ndarray:
         """(T, D) raw observations -> (T, D') what the policy's backbone reads, as float64."""
         x = torch.from_numpy(np.array(obs, dtype=np.float32)).reshape(len(obs), 1, -1)
         return self.policy.read(x).reshape(len(obs), -1).double().numpy()
+
+    def novel(self, obs: np.ndarray) -> bool:
+        """Whether one raw observation is farther than ``radius`` from every known state."""
+        if self.pending:
+            self.known, self.pending = np.concatenate([self.known, *self.pending]), []
+        return bool(novel_states(self.read(np.asarray(obs)[None]), self.known, self.radius)[0])
+
+    def add(self, obs: np.ndarray) -> None:
+        """Counts one raw observation as known from now on."""
+        self.pending.append(self.read(np.asarray(obs)[None]))
+
+
+class NoveltyAsker(NoveltyCover):
+    """Asks where a state is farther than ``radius`` from every state known so far: the training data's,
+    then each asked one."""
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         z = self.read(obs)

@@ -107,6 +107,7 @@ def bench_dagger(
     gate_window: int = typer.Option(1, "--gate-window", help="HG-DAgger auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
     recover_steps: int = typer.Option(5, "--recover-steps", help="HG-DAgger auto gate: safe, agreeing steps before handing back."),
     gate_deviation: str = typer.Option("action", "--gate-deviation", help="HG-DAgger auto gate: action (|a_learner - a_expert|) or regret (the expert's score or cost gap; lunarlander, metaworld/reach-v3)."),
+    gate_novelty: Optional[float] = typer.Option(None, "--gate-novelty", help="HG-DAgger auto gate: take over where the state is new to the learner (as ilkit dagger --gate-novelty R), not on deviation."),
     label_pre_steps: int = typer.Option(0, "--label-pre-steps", help="HG-DAgger: the expert also labels the last N learner steps before each take-over (counted as labels)."),
     metaworld_obs: str = typer.Option("full", "--metaworld-obs", help="full or relative (as in bench suite)."),
     rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each DAgger / HG-DAgger learner rollout after N steps."),
@@ -135,7 +136,7 @@ def bench_dagger(
     settings = dict(
         seed=seed, policy=policy, bc_demos=parse_list(bc_demos, int, "--bc-demos"), init_demos=init_demos, rounds=rounds, per_round=per_round,
         steps=steps, hidden=hidden, depth=depth, chunk=chunk, execute=execute, eval_episodes=eval_episodes, tau=tau, risk=risk,
-        gate_window=gate_window, recover_steps=recover_steps, gate_deviation=gate_deviation, label_pre_steps=label_pre_steps, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
+        gate_window=gate_window, recover_steps=recover_steps, gate_deviation=gate_deviation, gate_novelty=gate_novelty, label_pre_steps=label_pre_steps, metaworld_obs=metaworld_obs, rollout_steps=rollout_steps,
         methods=parse_list(methods, str, "--methods"), samplers=split_specs(samplers), beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps, train_seeds=train_seeds,
         repeats=repeats, refine_bc=refine_bc)
     if quick:  # the smoke sizes, with every option given on the command line on top

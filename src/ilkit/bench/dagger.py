@@ -56,7 +56,7 @@ SEED_SET = ("seed", "repeats")
 """BenchConfig fields a ``resume`` may also change where the workdir holds one folder per seed (``repeats``
 > 1 before and now): to a subset of its seeds (e.g. three of nine: their mean and verdicts), or to more
 repeats from the same first seed (the new seeds are run, the kept ones reused)."""
-ADDED_SETTINGS = {"gate_deviation": "action", "label_pre_steps": 0}
+ADDED_SETTINGS = {"gate_deviation": "action", "label_pre_steps": 0, "gate_novelty": None}
 """BenchConfig fields added after benches were kept, with the value an older bench.json (which lacks them) ran."""
 REPEAT_STRIDE = 1_000_000
 """Seed offset between repeats. Seeds s and s + 1 share most env seeds (demos are collected from s, s + 1,
@@ -90,6 +90,8 @@ class BenchConfig:
     gate_deviation: str = "action"
     """HG-DAgger's auto gate: ``action`` (``||a_learner - a_expert||``) or ``regret`` (the expert's score or cost gap,
     ``ilkit dagger --gate-deviation``)."""
+    gate_novelty: float | None = None
+    """HG-DAgger's auto gate: take over where the state is new to the learner instead of on deviation (``ilkit dagger --gate-novelty``)."""
     label_pre_steps: int = 0
     """HG-DAgger: the expert also labels the last N learner steps before each take-over (``ilkit dagger --label-pre-steps``)."""
     rollout_steps: int | None = None
@@ -129,6 +131,7 @@ class BenchConfig:
         bad += [f"--gate-window {self.gate_window}"] if self.gate_window < 1 else []
         bad += [f"--recover-steps {self.recover_steps}"] if self.recover_steps < 1 else []
         bad += [f"--label-pre-steps {self.label_pre_steps}"] if self.label_pre_steps < 0 else []
+        bad += [f"--gate-novelty {self.gate_novelty}"] if self.gate_novelty is not None and not self.gate_novelty >= 0 else []
         if self.gate_deviation not in DEVIATIONS:
             raise IlkitError(f"bench dagger: --gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
@@ -208,6 +211,7 @@ def env_rows(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
                                 steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
                                 eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk, gate_deviation=cfg.gate_deviation,
                                 label_pre_steps=cfg.label_pre_steps if method == "hg-dagger" else 0,
+                                gate_novelty=cfg.gate_novelty if method == "hg-dagger" else None,
                                 rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
                                 seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
             for r in interactive_rows(dcfg, root / f"{method}-{folder_name(sampler)}"):

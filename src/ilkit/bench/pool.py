@@ -37,7 +37,7 @@ SHARED = ("env", "method", "sampler", "round", "demos")
 SEED_FIGURES = PER_POINT + EXPERT
 """A seed's own figures in a row (a mean row keeps them per seed in ``runs``)."""
 READ_BY = {**dict.fromkeys(("beta", "query"), "dagger"),
-           **dict.fromkeys(("tau", "risk", "gate_window", "recover_steps", "gate_deviation", "label_pre_steps"), "hg-dagger")}
+           **dict.fromkeys(("tau", "risk", "gate_window", "recover_steps", "gate_deviation", "label_pre_steps", "gate_novelty"), "hg-dagger")}
 """Settings only one interactive method's rows depend on (BC's rows read none of them; plain DAgger reads
 ``tau`` only for a logged rate, not for its rows), with that method."""
 

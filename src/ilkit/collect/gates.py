@@ -24,6 +24,14 @@ Deviation = Callable[[np.ndarray, np.ndarray, np.ndarray], float]
 DEVIATIONS = ("action", "regret")
 
 
+class NoveltyCheck(Protocol):
+    """Whether a state is new to the learner (``novel``), and the states the expert labelled (``add``)."""
+
+    def novel(self, obs: np.ndarray) -> bool: ...
+
+    def add(self, obs: np.ndarray) -> None: ...
+
+
 @runtime_checkable
 class Gate(Protocol):
     """Decides, one step at a time, whether the expert takes (or keeps) control."""
@@ -89,10 +97,14 @@ class AutoGate:
     who reacts to sustained disagreement rather than to one step: with discrete actions, where a step's
     deviation is 0 or 1, ``window`` 5 and ``tau`` 0.5 take over when 3 of the last 5 choices differ.
     ``deviation`` replaces the step's measure (default ``action_deviation``), e.g. ``regret_deviation``.
+
+    With ``novelty``, as ThriftyDAgger does, a state new to the learner (``novelty.novel(obs)``) takes
+    over instead of a deviation, and the deviation decides only the hand-back; every state the expert
+    controls is passed to ``novelty.add``, as it becomes a label the learner will have seen.
     """
 
     def __init__(self, tau: float, risk: RiskPredicate | None = None, recover_steps: int = 5, discrete: bool = False,
-                 window: int = 1, deviation: Deviation | None = None) -> None:
+                 window: int = 1, deviation: Deviation | None = None, novelty: NoveltyCheck | None = None) -> None:
         if tau < 0:
             raise IlkitError(f"gate tau must be >= 0, got {tau}")
         if recover_steps < 1:
@@ -101,6 +113,7 @@ class AutoGate:
             raise IlkitError(f"gate window must be >= 1, got {window}")
         self.tau, self.risk, self.recover_steps, self.discrete, self.window = float(tau), risk, int(recover_steps), discrete, int(window)
         self.deviation = deviation or (lambda obs, la, ea: action_deviation(la, ea, discrete))
+        self.novelty = novelty
         self.reset()
 
     def reset(self) -> None:
@@ -109,24 +122,28 @@ class AutoGate:
         self.recent: deque[float] = deque(maxlen=self.window)
 
     def update(self, obs: np.ndarray, learner_action: np.ndarray, expert_action: np.ndarray) -> bool:
-        self.recent.append(self.deviation(np.asarray(obs), learner_action, expert_action))
+        obs = np.asarray(obs)
+        self.recent.append(self.deviation(obs, learner_action, expert_action))
         deviates = sum(self.recent) / self.window > self.tau
-        risky = bool(self.risk(np.asarray(obs))) if self.risk is not None else False
+        risky = bool(self.risk(obs)) if self.risk is not None else False
         if not self.active:
-            if deviates or risky:
+            takes_over = self.novelty.novel(obs) if self.novelty is not None else deviates
+            if takes_over or risky:
                 self.active, self.recovered = True, 0
-            return self.active
-        self.recovered = 0 if (deviates or risky) else self.recovered + 1
-        if self.recovered >= self.recover_steps:
-            self.active, self.recovered = False, 0
+        else:
+            self.recovered = 0 if (deviates or risky) else self.recovered + 1
+            if self.recovered >= self.recover_steps:
+                self.active, self.recovered = False, 0
+        if self.active and self.novelty is not None:
+            self.novelty.add(obs)
         return self.active
 
 
 def make_gate(spec: str, *, tau: float, risk: RiskPredicate | None, recover_steps: int = 5, discrete: bool = False,
-              window: int = 1, deviation: Deviation | None = None) -> AutoGate:
+              window: int = 1, deviation: Deviation | None = None, novelty: NoveltyCheck | None = None) -> AutoGate:
     """``auto`` -> AutoGate; ``human`` needs a teleop device, which does not exist yet (one-line error)."""
     if spec == "auto":
-        return AutoGate(tau, risk, recover_steps, discrete, window, deviation)
+        return AutoGate(tau, risk, recover_steps, discrete, window, deviation, novelty)
     if spec == "human":
         raise IlkitError("--gate human needs a teleop device, and none is available yet (use --gate auto, or --gate none for DAgger)")
     raise IlkitError(f"--gate {spec!r}: use none, auto or human")
