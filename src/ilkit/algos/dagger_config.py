@@ -107,7 +107,9 @@ class DaggerConfig:
     """Auto gate: take over where the state is new to the learner, farther than R from every state the driving
     policy was trained on and every state the expert controlled earlier in the round (as ``--query
     novelty:R`` measures it), instead of where it deviates by more than ``tau``, which then decides only
-    the hand-back (ThriftyDAgger's novelty gate). None: take over on deviation."""
+    the hand-back (ThriftyDAgger's novelty gate). None: take over on deviation. The round's rollouts share
+    one cover, step by step as they run side by side; a run resumed mid-round starts its cover from the
+    committed rollouts' labels, so its remaining rollouts may take over where an unbroken run's would not."""
     risk: str = "env"
     """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
     action deviation."""
