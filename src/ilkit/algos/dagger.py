@@ -287,9 +287,10 @@ class DaggerRun:
                 round_stats = [done[s] for s in seeds if s in done]
                 todo = [s for s in seeds if s not in done]
 
-                asker = self.asker(r - 1, self.training_steps(demos, corr, roll, r)) if todo else None
-                if todo and cfg.gate_novelty is not None:  # what round r - 1's driver knows, then this round's labels
-                    self.cover = NoveltyCover(prev, self.training_steps(demos, corr, roll, r).obs, cfg.gate_novelty, "--gate-novelty")
+                known = self.training_steps(demos, corr, roll, r) if todo and (self.query or cfg.gate_novelty is not None) else None
+                asker = self.asker(r - 1, known) if known is not None else None
+                if known is not None and cfg.gate_novelty is not None:  # what round r - 1's driver knows, then this round's labels
+                    self.cover = NoveltyCover(prev, known.obs, cfg.gate_novelty, "--gate-novelty")
 
                 def on_episode(res: EpisodeResult) -> None:
                     st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
