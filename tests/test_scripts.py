@@ -173,3 +173,31 @@ def test_probe_ensemble_eval_scores_a_rounds_members_and_their_mean(tmp_path, mo
     lengths = [e.length for e in Dataset(tmp_path / "bc" / "demos").episodes]
     assert [b["point"] for b in bc] == ["bc 1 demos", "bc 2 demos"] and [b["expert_labels"] for b in bc] == [lengths[0], sum(lengths)]
     assert all(len(b["members"]) == 2 for b in bc)
+
+
+def test_plot_curves_overlays_outputs_and_finds_each_first_point(tmp_path, capsys):
+    script = load_script("plot_curves")
+
+    def row(method, labels, success, sampler="uniform"):
+        return {"env": "fork", "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
+                "expert_success_rate": 1.0}
+
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text("progress line\n" + json.dumps({"rows": [row("hg-dagger", 50, 0.5), row("hg-dagger", 80, 0.96),
+                                                           row("hg-dagger", 70, 0.99, "balanced:0.5")]}) + "\n")
+    b.write_text(json.dumps({"rows": [row("bc", 100, 0.9), row("bc", 300, 0.95), row("dagger", 90, 0.2)]}))
+    firsts = script.main([str(tmp_path / "f.png"), f"gate={a}:hg-dagger", f"gate balanced={a}:hg-dagger:balanced:0.5",
+                          f"plain={b}:dagger", f"BC={b}:bc", "--half-bc", str(b)])
+    assert firsts == [("gate", 80), ("gate balanced", 70), ("plain", None), ("BC", 300)]
+    assert (tmp_path / "f.png").stat().st_size > 0
+    assert capsys.readouterr().out.splitlines()[2] == "plain: never at 95% of the expert"
+    with pytest.raises(SystemExit, match="has no rows with method 'mdn'"):
+        script.main([str(tmp_path / "g.png"), f"x={a}:mdn"])
+    with pytest.raises(SystemExit, match="is not LABEL=FILE:METHOD"):
+        script.main([str(tmp_path / "g.png"), str(a)])
+    c = tmp_path / "c.json"
+    c.write_text(json.dumps({"rows": [row("bc", 100, 0.9)]}))
+    with pytest.raises(SystemExit, match="never reaches 95%"):
+        script.main([str(tmp_path / "g.png"), f"x={a}:hg-dagger", "--half-bc", str(c)])
+    with pytest.raises(SystemExit, match="cannot read"):
+        script.main([str(tmp_path / "g.png"), f"x={tmp_path / 'missing.json'}:bc"])
