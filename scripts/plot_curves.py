@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-FRACTION = 0.95
+from ilkit.bench.verdicts import FRACTION, at_line
 
 
 def curve(spec: str) -> tuple[str, list[dict[str, Any]]]:
@@ -39,8 +39,8 @@ def curve(spec: str) -> tuple[str, list[dict[str, Any]]]:
 
 
 def first_at_level(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
-    level = FRACTION * rows[0]["expert_success_rate"]
-    return next((r for r in rows if r["success_rate"] >= level), None)
+    """The curve's first point at FRACTION of the expert's success, by the bench's own test (None: never)."""
+    return next((r for r in rows if at_line(r, True, 0.0)), None)
 
 
 def main(argv: list[str] | None = None) -> list[tuple[str, int | None]]:
