@@ -1,12 +1,13 @@
-"""Take-overs and labels per round over the nine seeds' rounds 0-16 (uniform_seedS_rounds.jsonl: each
+"""Take-overs and labels per round over the nine seeds' rounds 0-16 (SAMPLER_seedS_rounds.jsonl: each
 seed workdir's rounds.jsonl, copied here). Usage, from the repo root:
-.venv/bin/python docs/runs/reach_hg_novelty_seeds/gatestats.py"""
+.venv/bin/python docs/runs/reach_hg_novelty_seeds/gatestats.py [uniform|balanced]"""
 import glob
 import json
+import sys
 
 import numpy as np
 
-files = sorted(glob.glob("docs/runs/reach_hg_novelty_seeds/uniform_seed*_rounds.jsonl"))
+files = sorted(glob.glob(f"docs/runs/reach_hg_novelty_seeds/{sys.argv[1] if len(sys.argv) > 1 else 'uniform'}_seed*_rounds.jsonl"))
 rows = [[json.loads(line) for line in open(f)][:17] for f in files]
 takeovers = np.array([[r["interventions"] for r in rr[1:]] for rr in rows])
 labels = np.diff(np.array([[r["correction_labels"] for r in rr] for rr in rows]), axis=1)
