@@ -11,12 +11,13 @@ The first file's expert sets the 95% level; --half-bc FILE draws half of the lab
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
+from ilkit.bench.pool import load_bench
 from ilkit.bench.verdicts import FRACTION, at_line
+from ilkit.errors import IlkitError
 
 
 def curve(spec: str) -> tuple[str, list[dict[str, Any]]]:
@@ -28,10 +29,10 @@ def curve(spec: str) -> tuple[str, list[dict[str, Any]]]:
     path, method = Path(parts[0]), parts[1]
     sampler = parts[2] if len(parts) == 3 else "uniform"
     try:
-        out = json.loads(path.read_text().strip().splitlines()[-1])
-    except (OSError, ValueError, IndexError) as e:
+        out = load_bench(path)
+    except IlkitError as e:
         sys.exit(f"plot_curves: cannot read {path}: {e}")
-    rows = sorted((r for r in out.get("rows", []) if r.get("method") == method and (method == "bc" or r.get("sampler") == sampler)),
+    rows = sorted((r for r in out["rows"] if r.get("method") == method and (method == "bc" or r.get("sampler") == sampler)),
                   key=lambda r: r["expert_labels"])
     if not rows:
         sys.exit(f"plot_curves: {path} has no rows with method {method!r}" + ("" if method == "bc" else f" and sampler {sampler!r}"))

@@ -180,12 +180,15 @@ def test_plot_curves_overlays_outputs_and_finds_each_first_point(tmp_path, capsy
 
     def row(method, labels, success, sampler="uniform"):
         return {"env": "fork", "method": method, "sampler": sampler, "expert_labels": labels, "success_rate": success,
-                "expert_success_rate": 1.0}
+                "mean_return": 0.0, "expert_success_rate": 1.0}
+
+    def bench(*rows):
+        return json.dumps({"bench": "dagger", "config": {}, "seeds": [0], "rows": list(rows)})
 
     a, b = tmp_path / "a.json", tmp_path / "b.json"
-    a.write_text("progress line\n" + json.dumps({"rows": [row("hg-dagger", 50, 0.5), row("hg-dagger", 80, 0.96),
-                                                           row("hg-dagger", 70, 0.99, "balanced:0.5")]}) + "\n")
-    b.write_text(json.dumps({"rows": [row("bc", 100, 0.9), row("bc", 300, 0.95), row("dagger", 90, 0.2)]}))
+    a.write_text("progress line\n" + bench(row("hg-dagger", 50, 0.5), row("hg-dagger", 80, 0.96),
+                                           row("hg-dagger", 70, 0.99, "balanced:0.5")) + "\n")
+    b.write_text(bench(row("bc", 100, 0.9), row("bc", 300, 0.95), row("dagger", 90, 0.2)))
     firsts = script.main([str(tmp_path / "f.png"), f"gate={a}:hg-dagger", f"gate balanced={a}:hg-dagger:balanced:0.5",
                           f"plain={b}:dagger", f"BC={b}:bc", "--half-bc", str(b)])
     assert firsts == [("gate", 80), ("gate balanced", 70), ("plain", None), ("BC", 300)]
@@ -196,7 +199,7 @@ def test_plot_curves_overlays_outputs_and_finds_each_first_point(tmp_path, capsy
     with pytest.raises(SystemExit, match="is not LABEL=FILE:METHOD"):
         script.main([str(tmp_path / "g.png"), str(a)])
     c = tmp_path / "c.json"
-    c.write_text(json.dumps({"rows": [row("bc", 100, 0.9)]}))
+    c.write_text(bench(row("bc", 100, 0.9)))
     with pytest.raises(SystemExit, match="never reaches 95%"):
         script.main([str(tmp_path / "g.png"), f"x={a}:hg-dagger", "--half-bc", str(c)])
     with pytest.raises(SystemExit, match="cannot read"):
