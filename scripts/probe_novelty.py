@@ -1,0 +1,91 @@
+"""How new are a policy's own states to it? The novelty gate's distance along learner-only rollouts.
+
+Rolls a saved policy (a DAgger round's ``round_NNN``) out alone on seeds ``--seed`` .. ``--seed +
+--episodes - 1`` for at most ``--max-steps`` steps, and measures at every visited state the distance the
+novelty gate (``--gate-novelty R``) and novelty queries (``--query novelty:R``) compare with R: to the
+nearest state the policy was trained on, in its normalized observation. The training states are the first
+``--demo-episodes`` episodes of ``--demos`` (the run's starting demos) and every step of ``--data`` (its
+corrections). Per episode it prints won or lost, the length, the median, 90th percentile and largest
+distance, the first step whose distance exceeds each R of ``--radii``, and, for each named slice of
+``--slices`` (``goal:36:39,puck:4:7``: observation dimensions, as the policy reads them), the part of the
+first state's distance that lies in those dimensions. Inference only (seconds a rollout). Usage::
+
+    OMP_NUM_THREADS=1 python scripts/probe_novelty.py RUN/round_005 --env metaworld/push-v3 \
+        --demos WORKDIR/metaworld_push-v3/demos --demo-episodes 2 \
+        --data RUN/corrections --seed 5000 --episodes 10 --max-steps 150 --slices goal:36:39,puck:4:7
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ilkit.algos.queries import NoveltyCover
+from ilkit.data.dataset import Dataset
+from ilkit.envs.registry import make_env
+from ilkit.execute.rollout import PolicyAgent, to_env_action
+from ilkit.policies.checkpoint import load_policy
+
+
+def rollout(policy, env_id: str, seed: int, max_steps: int) -> tuple[bool, np.ndarray]:
+    """(won, the raw observations visited, one per step) of ``policy`` alone on ``seed``."""
+    env = make_env(env_id)
+    obs, _ = env.reset(seed=seed)
+    agent = PolicyAgent(policy, 1, seed=seed)
+    agent.reset(0, seed)
+    visited, won = [], False
+    for _ in range(max_steps):
+        visited.append(np.asarray(obs, dtype=np.float32))
+        action = agent.act(visited[-1][None], np.array([True]))[0]
+        obs, _, terminated, truncated, info = env.step(to_env_action(action, env.action_space))
+        if info.get("success"):
+            won = True
+            break
+        if terminated or truncated:
+            break
+    env.close()
+    return won, np.array(visited)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run")
+    ap.add_argument("--env", default="metaworld/push-v3")
+    ap.add_argument("--demos", required=True, help="the run's demo dataset")
+    ap.add_argument("--demo-episodes", type=int, required=True, help="how many of its first episodes it trained on")
+    ap.add_argument("--data", action="append", default=[], help="a further dataset it trained on (repeatable)")
+    ap.add_argument("--seed", type=int, default=5000)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--max-steps", type=int, default=150)
+    ap.add_argument("--radii", default="2,2.5,3,5")
+    ap.add_argument("--slices", default="", help="NAME:START:STOP,... dimensions to split the first state's distance by")
+    args = ap.parse_args()
+    slices = {}
+    for part in filter(None, args.slices.split(",")):
+        name, start, stop = part.split(":")
+        slices[name] = slice(int(start), int(stop))
+    policy = load_policy(args.run)
+    known = [Dataset(args.demos).load_steps(list(range(args.demo_episodes))).obs]
+    known += [Dataset(d).load_steps().obs for d in args.data]
+    cover = NoveltyCover(policy, np.concatenate(known), radius=0.0)
+    radii = [float(r) for r in args.radii.split(",")]
+    print(f"{len(cover.known)} training states")
+    for seed in range(args.seed, args.seed + args.episodes):
+        won, visited = rollout(policy, args.env, seed, args.max_steps)
+        z = cover.read(visited)
+        nearest, which = np.full(len(z), np.inf), np.zeros(len(z), dtype=int)
+        for start in range(0, len(cover.known), 4096):
+            d2 = ((z[:, None, :] - cover.known[None, start:start + 4096, :]) ** 2).sum(-1)
+            closer = d2.min(1) < nearest
+            which[closer], nearest[closer] = start + d2.argmin(1)[closer], d2.min(1)[closer]
+        d = np.sqrt(nearest)
+        gap0 = z[0] - cover.known[which[0]]
+        parts = "".join(f"; first state's {k} {np.linalg.norm(gap0[v]):.2f}" for k, v in slices.items())
+        firsts = ", ".join(f"> {r:g}: {int(np.argmax(d > r)) if (d > r).any() else 'never'}" for r in radii)
+        print(f"seed {seed} {'won ' if won else 'lost'} {len(d):3d} steps: distance median {np.median(d):.2f}, "
+              f"p90 {np.percentile(d, 90):.2f}, max {d.max():.2f}; first step {firsts}; first state {d[0]:.2f}{parts}")
+
+
+if __name__ == "__main__":
+    main()
