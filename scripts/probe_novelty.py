@@ -63,8 +63,10 @@ def main() -> None:
     args = ap.parse_args()
     slices = {}
     for part in filter(None, args.slices.split(",")):
-        name, start, stop = part.split(":")
-        slices[name] = slice(int(start), int(stop))
+        name, *bounds = part.split(":")
+        if len(bounds) != 2 or not all(b.isdigit() for b in bounds):
+            ap.error(f"--slices {part!r}: use NAME:START:STOP with whole numbers, e.g. goal:36:39")
+        slices[name] = slice(int(bounds[0]), int(bounds[1]))
     policy = load_policy(args.run)
     known = [Dataset(args.demos).load_steps(list(range(args.demo_episodes))).obs]
     known += [Dataset(d).load_steps().obs for d in args.data]
