@@ -24,28 +24,15 @@ import numpy as np
 from ilkit.algos.queries import NoveltyCover
 from ilkit.data.dataset import Dataset
 from ilkit.envs.registry import make_env
-from ilkit.execute.rollout import PolicyAgent, to_env_action
+from ilkit.execute.rollout import run_episodes
 from ilkit.policies.checkpoint import load_policy
 
 
 def rollout(policy, env_id: str, seed: int, max_steps: int) -> tuple[bool, np.ndarray]:
     """(won, the raw observations visited, one per step) of ``policy`` alone on ``seed``."""
-    env = make_env(env_id)
-    obs, _ = env.reset(seed=seed)
-    agent = PolicyAgent(policy, 1, seed=seed)
-    agent.reset(0, seed)
-    visited, won = [], False
-    for _ in range(max_steps):
-        visited.append(np.asarray(obs, dtype=np.float32))
-        action = agent.act(visited[-1][None], np.array([True]))[0]
-        obs, _, terminated, truncated, info = env.step(to_env_action(action, env.action_space))
-        if info.get("success"):
-            won = True
-            break
-        if terminated or truncated:
-            break
-    env.close()
-    return won, np.array(visited)
+    [episode] = run_episodes(lambda: make_env(env_id), lambda envs: policy, [seed], num_envs=1, agent_seeds=[seed],
+                             max_steps=max_steps)
+    return episode.success, episode.obs
 
 
 def main() -> None:
