@@ -10,7 +10,7 @@ distance, the first step whose distance exceeds each R of ``--radii``, and, for 
 ``--slices`` (``goal:36:39,puck:4:7``: observation dimensions, as the policy reads them), the part of the
 first state's distance that lies in those dimensions. Inference only (seconds a rollout). Usage::
 
-    OMP_NUM_THREADS=1 python scripts/probe_novelty.py RUN/round_005 --env metaworld/push-v3 \
+    OMP_NUM_THREADS=1 python scripts/probe_novelty.py RUN/round_005 --env metaworld/push-v3 [--env-kwargs obs=relative] \
         --demos WORKDIR/metaworld_push-v3/demos --demo-episodes 2 \
         --data RUN/corrections --seed 5000 --episodes 10 --max-steps 150 --slices goal:36:39,puck:4:7
 """
@@ -23,15 +23,15 @@ import numpy as np
 
 from ilkit.algos.queries import NoveltyCover
 from ilkit.data.dataset import Dataset
-from ilkit.envs.registry import make_env
+from ilkit.envs.registry import make_env, parse_env_kwargs
 from ilkit.execute.rollout import run_episodes
 from ilkit.policies.checkpoint import load_policy
 
 
-def rollout(policy, env_id: str, seed: int, max_steps: int) -> tuple[bool, np.ndarray]:
+def rollout(policy, env_id: str, seed: int, max_steps: int, env_kwargs: dict | None = None) -> tuple[bool, np.ndarray]:
     """(won, the raw observations visited, one per step) of ``policy`` alone on ``seed``."""
-    [episode] = run_episodes(lambda: make_env(env_id), lambda envs: policy, [seed], num_envs=1, agent_seeds=[seed],
-                             max_steps=max_steps)
+    [episode] = run_episodes(lambda: make_env(env_id, **(env_kwargs or {})), lambda envs: policy, [seed], num_envs=1,
+                             agent_seeds=[seed], max_steps=max_steps)
     return episode.success, episode.obs
 
 
@@ -45,6 +45,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=5000)
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--max-steps", type=int, default=150)
+    ap.add_argument("--env-kwargs", action="append", default=[], help="key=value env option the run used (repeatable), "
+                    "e.g. obs=relative for --metaworld-obs relative")
     ap.add_argument("--radii", default="2,2.5,3,5")
     ap.add_argument("--slices", default="", help="NAME:START:STOP,... dimensions to split the first state's distance by")
     args = ap.parse_args()
@@ -59,9 +61,10 @@ def main() -> None:
     known += [Dataset(d).load_steps().obs for d in args.data]
     cover = NoveltyCover(policy, np.concatenate(known), radius=0.0)
     radii = [float(r) for r in args.radii.split(",")]
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     print(f"{len(cover.known)} training states")
     for seed in range(args.seed, args.seed + args.episodes):
-        won, visited = rollout(policy, args.env, seed, args.max_steps)
+        won, visited = rollout(policy, args.env, seed, args.max_steps, env_kwargs)
         z = cover.read(visited)
         nearest, which = np.full(len(z), np.inf), np.zeros(len(z), dtype=int)
         for start in range(0, len(cover.known), 4096):

@@ -45,16 +45,17 @@ def test_probe_novelty_measures_rollout_states_against_the_training_states(fork_
     run = tmp_path / "run"
     policy, _ = train_on_dataset(fork_dataset, "mse", TrainConfig(steps=20, batch_size=32, progress=False), run, hidden=16, depth=1)
     known = fork_dataset.load_episode(0).obs
-    won, visited = script.rollout(policy, "fork", 0, 25)
-    assert not won and visited.shape == (25, known.shape[1]) and np.array_equal(visited[0], known[0])  # demo 0's own start
+    won, visited = script.rollout(policy, "fork", 0, 25, {"max_steps": 20})  # the env's own limit, an --env-kwargs option, ends it first
+    assert not won and visited.shape == (20, known.shape[1]) and np.array_equal(visited[0], known[0])  # demo 0's own start
     z, k = NoveltyCover(policy, known, 0.0).read(visited), NoveltyCover(policy, known, 0.0).known
     d = np.sqrt(((z[:, None, :] - k[None, :, :]) ** 2).sum(-1).min(1))
     monkeypatch.setattr(sys, "argv", ["probe_novelty", str(run), "--env", "fork", "--demos", str(fork_dataset.root), "--demo-episodes",
-                                      "1", "--seed", "0", "--episodes", "2", "--max-steps", "25", "--radii", "0,1e9", "--slices", "x:0:1"])
+                                      "1", "--seed", "0", "--episodes", "2", "--max-steps", "25", "--radii", "0,1e9", "--slices", "x:0:1",
+                                      "--env-kwargs", "max_steps=20"])
     script.main()
     out = capsys.readouterr().out.splitlines()
     assert out[0] == f"{len(known)} training states" and len(out) == 3
-    assert out[1].startswith("seed 0 lost  25 steps: ")
+    assert out[1].startswith("seed 0 lost  20 steps: ")
     assert f"distance median {np.median(d):.2f}, p90 {np.percentile(d, 90):.2f}, max {d.max():.2f}" in out[1]
     assert f"> 0: {int(np.argmax(d > 0))}, > 1e+09: never; first state 0.00; first state's x 0.00" in out[1]
     assert "first step > 0: 0," in out[2]  # seed 1 starts where demo 0 did not
