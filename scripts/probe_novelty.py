@@ -21,7 +21,7 @@ import argparse
 
 import numpy as np
 
-from ilkit.algos.queries import NoveltyCover
+from ilkit.algos.queries import NoveltyCover, nearest_known
 from ilkit.data.dataset import Dataset
 from ilkit.envs.registry import make_env, parse_env_kwargs
 from ilkit.execute.rollout import run_episodes
@@ -66,11 +66,7 @@ def main() -> None:
     for seed in range(args.seed, args.seed + args.episodes):
         won, visited = rollout(policy, args.env, seed, args.max_steps, env_kwargs)
         z = cover.read(visited)
-        nearest, which = np.full(len(z), np.inf), np.zeros(len(z), dtype=int)
-        for start in range(0, len(cover.known), 4096):
-            d2 = ((z[:, None, :] - cover.known[None, start:start + 4096, :]) ** 2).sum(-1)
-            closer = d2.min(1) < nearest
-            which[closer], nearest[closer] = start + d2.argmin(1)[closer], d2.min(1)[closer]
+        nearest, which = nearest_known(z, cover.known)
         d = np.sqrt(nearest)
         gap0 = z[0] - cover.known[which[0]]
         parts = "".join(f"; first state's {k} {np.linalg.norm(gap0[v]):.2f}" for k, v in slices.items())

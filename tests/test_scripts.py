@@ -47,7 +47,8 @@ def test_probe_novelty_measures_rollout_states_against_the_training_states(fork_
     known = fork_dataset.load_episode(0).obs
     won, visited = script.rollout(policy, "fork", 0, 25, {"max_steps": 20})  # the env's own limit, an --env-kwargs option, ends it first
     assert not won and visited.shape == (20, known.shape[1]) and np.array_equal(visited[0], known[0])  # demo 0's own start
-    z, k = NoveltyCover(policy, known, 0.0).read(visited), NoveltyCover(policy, known, 0.0).known
+    cover = NoveltyCover(policy, known, 0.0)
+    z, k = cover.read(visited), cover.known
     d = np.sqrt(((z[:, None, :] - k[None, :, :]) ** 2).sum(-1).min(1))
     monkeypatch.setattr(sys, "argv", ["probe_novelty", str(run), "--env", "fork", "--demos", str(fork_dataset.root), "--demo-episodes",
                                       "1", "--seed", "0", "--episodes", "2", "--max-steps", "25", "--radii", "0,1e9", "--slices", "x:0:1",

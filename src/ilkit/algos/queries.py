@@ -105,14 +105,23 @@ class NoveltyAsker(NoveltyCover):
         return mask
 
 
+def nearest_known(z: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each row of ``z`` (T, D): the squared distance to its nearest row of ``known`` (N, D), and that row's
+    index (inf and -1 where ``known`` is empty), in blocks of ``known`` rows."""
+    nearest, which = np.full(len(z), np.inf), np.full(len(z), -1)
+    step = max(1, 2_000_000 // max(1, z.size))  # known rows per block: a (T, step, D) difference of at most ~16 MB
+    for start in range(0, len(known), step):
+        d2 = ((z[:, None, :] - known[None, start:start + step, :]) ** 2).sum(-1)
+        best = d2.min(1)
+        closer = best < nearest
+        nearest[closer], which[closer] = best[closer], start + d2.argmin(1)[closer]
+    return nearest, which
+
+
 def novel_states(z: np.ndarray, known: np.ndarray, radius: float) -> np.ndarray:
     """(T,) True at each state of ``z`` (T, D), in order, that is farther than ``radius`` from every row of
     ``known`` (N, D) and from every earlier state of ``z`` marked True (a greedy cover of the new part)."""
-    nearest = np.full(len(z), np.inf)
-    step = max(1, 2_000_000 // max(1, z.size))  # known rows per block: a (T, step, D) difference of at most ~16 MB
-    for start in range(0, len(known), step):
-        block = known[start:start + step]
-        nearest = np.minimum(nearest, ((z[:, None, :] - block[None, :, :]) ** 2).sum(-1).min(1))
+    nearest, _ = nearest_known(z, known)
     mask = np.zeros(len(z), dtype=bool)
     r2 = radius * radius
     for t in range(len(z)):
