@@ -1,6 +1,9 @@
 import json
 
-from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
+import pytest
+
+from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl, write_json
+from ilkit.errors import IlkitError
 
 
 def test_a_torn_last_line_is_dropped_on_read_and_before_the_next_append(tmp_path):
@@ -20,3 +23,18 @@ def test_write_json_replaces_the_file_whole_and_leaves_no_temporary(tmp_path):
     write_json(path, {"rounds": 1})
     write_json(path, {"rounds": 2, "seeds": [0, 1]})
     assert json.loads(path.read_text()) == {"rounds": 2, "seeds": [0, 1]} and [p.name for p in tmp_path.iterdir()] == ["bench.json"]
+
+
+@pytest.mark.parametrize("content, message", [
+    (b'{"a": 1,', "run x: config.json is not valid JSON (Expecting property name enclosed in double quotes at line 1)"),
+    (b"\xff\xfe{}", "run x: config.json is not UTF-8 text"),
+    (b"[1, 2]", "run x: config.json must hold a JSON object, got list"),
+])
+def test_read_json_object_names_the_file_in_one_line(tmp_path, content, message):
+    path = tmp_path / "config.json"
+    path.write_bytes(content)
+    with pytest.raises(IlkitError) as e:
+        read_json_object(path, "run x: config.json")
+    assert str(e.value) == message
+    path.write_text('{"a": [1]}')
+    assert read_json_object(path, "run x: config.json") == {"a": [1]}

@@ -40,7 +40,7 @@ from ilkit.bench.workers import in_workers
 from ilkit.collect.gates import DEVIATIONS
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
-from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
+from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl, write_json
 from ilkit.data.lock import holding
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
@@ -372,12 +372,7 @@ def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> BenchConfig
     path = Path(workdir) / "bench.json"
     if not path.is_file():
         raise IlkitError(f"bench dagger --resume: {workdir} holds no bench.json (not a bench dagger workdir)")
-    try:
-        saved = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise IlkitError(f"bench dagger --resume: {path} is not valid JSON ({e})") from None
-    if not isinstance(saved, dict):
-        raise IlkitError(f"bench dagger --resume: {path} must hold a JSON object")
+    saved = read_json_object(path, f"bench dagger --resume: {path}")
     for k, want in config_json(cfg).items():
         have = saved.get(k, ADDED_SETTINGS.get(k))
         if k not in RESUMABLE + SEED_SET and have != want:

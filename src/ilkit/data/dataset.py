@@ -39,6 +39,7 @@ from ilkit.data.schema import (
     EpisodeMeta,
     Feature,
 )
+from ilkit.data.jsonl import read_json_object
 from ilkit.data.lock import lock_file
 from ilkit.errors import IlkitError
 
@@ -143,13 +144,8 @@ class Dataset:
             raise IlkitError(f"dataset {self.root}: {'a file, not a dataset directory' if self.root.exists() else 'no such directory'}")
         if not info_path.is_file():
             raise IlkitError(f"dataset {self.root}: missing meta/info.json (not an ilkit dataset?)")
-        try:
-            raw = json.loads(info_path.read_text())
-        except json.JSONDecodeError as e:
-            raise IlkitError(f"dataset {self.root}: meta/info.json is not valid JSON ({e.msg} at line {e.lineno})") from None
-        except UnicodeDecodeError:
-            raise IlkitError(f"dataset {self.root}: meta/info.json is not UTF-8 text") from None
-        self.info = DatasetInfo.from_json(raw, where=f"dataset {self.root}: meta/info.json")
+        where = f"dataset {self.root}: meta/info.json"
+        self.info = DatasetInfo.from_json(read_json_object(info_path, where), where=where)
         self.problems: list[str] = []
         self.episodes: list[EpisodeMeta] = []
         self._good_jsonl_bytes = 0

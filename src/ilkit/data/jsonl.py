@@ -12,6 +12,21 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ilkit.errors import IlkitError
+
+
+def read_json_object(path: Path, where: str) -> dict[str, Any]:
+    """The JSON object in ``path``; a one-line error starting with ``where`` if it is not UTF-8, not JSON or not an object."""
+    try:
+        obj = json.loads(path.read_text())
+    except UnicodeDecodeError:
+        raise IlkitError(f"{where} is not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise IlkitError(f"{where} is not valid JSON ({e.msg} at line {e.lineno})") from None
+    if not isinstance(obj, dict):
+        raise IlkitError(f"{where} must hold a JSON object, got {type(obj).__name__}")
+    return obj
+
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:
     """The objects of ``path``'s lines up to the first that does not parse (none if the file is missing)."""

@@ -17,6 +17,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 import ilkit
+from ilkit.data.jsonl import read_json_object
 from ilkit.data.normalizer import Normalizer
 from ilkit.data.schema import ACTION, OBS
 from ilkit.errors import IlkitError
@@ -52,15 +53,7 @@ def read_config(run_dir: str | Path) -> dict[str, Any]:
         raise IlkitError(f"run {run_dir}: {'a file, not a run directory' if Path(run_dir).exists() else 'no such directory'}")
     if not path.is_file():
         raise IlkitError(f"run {run_dir}: missing {CONFIG} (not an ilkit checkpoint?)")
-    try:
-        config = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise IlkitError(f"run {run_dir}: {CONFIG} is not valid JSON ({e.msg} at line {e.lineno})") from None
-    except UnicodeDecodeError:
-        raise IlkitError(f"run {run_dir}: {CONFIG} is not UTF-8 text") from None
-    if not isinstance(config, dict):
-        raise IlkitError(f"run {run_dir}: {CONFIG} must hold a JSON object, got {type(config).__name__}")
-    return config
+    return read_json_object(path, f"run {run_dir}: {CONFIG}")
 
 
 def save_ensemble(ensemble: Ensemble, run_dir: str | Path, member_dirs: list[str], extra: dict[str, Any] | None = None) -> Path:
