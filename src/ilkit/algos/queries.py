@@ -112,9 +112,10 @@ def nearest_known(z: np.ndarray, known: np.ndarray) -> tuple[np.ndarray, np.ndar
     step = max(1, 2_000_000 // max(1, z.size))  # known rows per block: a (T, step, D) difference of at most ~16 MB
     for start in range(0, len(known), step):
         d2 = ((z[:, None, :] - known[None, start:start + step, :]) ** 2).sum(-1)
-        best = d2.min(1)
+        arg = d2.argmin(1)
+        best = d2[np.arange(len(z)), arg]
         closer = best < nearest
-        nearest[closer], which[closer] = best[closer], start + d2.argmin(1)[closer]
+        nearest[closer], which[closer] = best[closer], start + arg[closer]
     return nearest, which
 
 
