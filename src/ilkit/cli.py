@@ -244,7 +244,7 @@ def dagger(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
 ) -> None:
     """DAgger / HG-DAgger: roll out, relabel with the expert, aggregate, retrain, evaluate (resumable)."""
-    from ilkit.algos.dagger import DaggerConfig, DaggerRun
+    from ilkit.algos.dagger.loop import DaggerConfig, DaggerRun
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.eval.report import table
     from ilkit.policies.config import parse_obs_dims

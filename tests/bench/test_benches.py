@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ilkit.algos.dagger import DaggerRun
+from ilkit.algos.dagger.loop import DaggerRun
 from ilkit.bench.compounding import CompoundingConfig, fit_exponent, geometric_mean, run_compounding
 from ilkit.bench.dagger import REPEAT_STRIDE, BenchConfig, each_figure, resolvable, run_bench, save_plot
 from ilkit.bench.verdicts import verdicts

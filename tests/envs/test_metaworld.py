@@ -114,7 +114,7 @@ def test_reach_risk_never_fires_on_the_expert_and_only_reach_has_one(reach):
 
 
 def test_reach_action_cost_is_the_distance_left_to_the_goal_in_full_steps(reach):
-    from ilkit.collect.gates import regret_deviation
+    from ilkit.algos.dagger.gates import regret_deviation
     from ilkit.envs.metaworld import reach_action_cost
 
     goal = np.array([0.0, 0.8, 0.2])

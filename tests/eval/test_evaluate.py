@@ -4,7 +4,7 @@ import numpy as np
 
 from ilkit.eval.evaluate import summarize
 from ilkit.eval.report import failed_line
-from ilkit.execute.rollout import EpisodeResult
+from ilkit.rollout.runner import EpisodeResult
 
 
 def episode(index: int, seed: int, won: bool, length: int = 3) -> EpisodeResult:

@@ -6,7 +6,7 @@ import pytest
 
 from ilkit.envs import make_env
 from ilkit.eval.video import save_video
-from ilkit.execute.rollout import from_env_action, run_episodes
+from ilkit.rollout.runner import from_env_action, run_episodes
 
 
 class RandomAgent:

@@ -11,7 +11,7 @@ from ilkit.algos import TrainConfig, train_on_dataset
 from ilkit.errors import IlkitError
 from ilkit.eval import evaluate_policy
 from ilkit.execute import Controller
-from ilkit.execute.rollout import run_episodes
+from ilkit.rollout.runner import run_episodes
 from ilkit.envs.registry import make_env
 from ilkit.policies.config import PolicyConfig
 

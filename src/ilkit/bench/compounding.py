@@ -23,7 +23,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger import DaggerConfig, DaggerRun
+from ilkit.algos.dagger.loop import DaggerConfig, DaggerRun
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.eval.evaluate import evaluate_policy

@@ -30,14 +30,14 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
-from ilkit.algos.dagger import DaggerRun, mean_evaluations
-from ilkit.algos.dagger_config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_retrain, check_risk, check_sampler
-from ilkit.algos.queries import check_query
+from ilkit.algos.dagger.loop import DaggerRun, mean_evaluations
+from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_retrain, check_risk, check_sampler
+from ilkit.algos.dagger.queries import check_query
 from ilkit.bench.machine import machine
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.bench.workers import in_workers
-from ilkit.collect.gates import DEVIATIONS
+from ilkit.algos.dagger.gates import DEVIATIONS
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl, write_json

@@ -13,7 +13,7 @@ from ilkit.data.dataset import Dataset
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
 from ilkit.envs.registry import make_env, make_expert
 from ilkit.errors import IlkitError
-from ilkit.execute.rollout import EpisodeResult, ExpertAgent, NoisyExpertAgent, run_episodes
+from ilkit.rollout.runner import EpisodeResult, ExpertAgent, NoisyExpertAgent, run_episodes
 
 
 def dataset_info_for(env_name: str, env: gym.Env, env_kwargs: dict[str, Any] | None = None) -> DatasetInfo:

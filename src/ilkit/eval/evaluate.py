@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilkit.envs.registry import make_env, make_expert
-from ilkit.execute.rollout import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
+from ilkit.rollout.runner import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
 from ilkit.policies.checkpoint import check_env_compatible
 
 

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ilkit.envs import fork  # noqa: E402
-from ilkit.execute.rollout import EpisodeResult  # noqa: E402
+from ilkit.rollout.runner import EpisodeResult  # noqa: E402
 
 
 def _outcome_color(r: EpisodeResult) -> str:

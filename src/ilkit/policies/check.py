@@ -19,7 +19,7 @@ import torch
 
 from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
 from ilkit.errors import IlkitError
-from ilkit.execute.rollout import to_env_action
+from ilkit.envs.spaces import to_env_action
 from ilkit.policies.checkpoint import check_env_compatible
 
 

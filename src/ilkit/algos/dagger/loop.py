@@ -1,0 +1,356 @@
+"""DAgger and human-gated DAgger: roll out, ask the expert, aggregate, retrain, evaluate; resumable.
+
+A run directory holds everything a round needs, written crash-safely::
+
+    RUNDIR/dagger.json       the run's config (``--resume`` reads it)
+    RUNDIR/demos/            initial demonstrations (source expert), unless --data names a dataset
+    RUNDIR/corrections/      the correction buffer: expert labels at learner-visited states
+                             (source policy, DAgger) or expert-driven segments (source intervention)
+    RUNDIR/rollouts/         every executed rollout (source policy) with per-step flags; a rollout's
+                             line here is the commit point of its corrections (it lists them)
+                             (both written by ``ilkit.algos.dagger.buffers``)
+    RUNDIR/round_NNN/        the policy trained in round N (RUNDIR itself holds the latest)
+    RUNDIR/rounds.jsonl      one line per finished round (the commit point of a round); rounds.csv
+    RUNDIR/success_vs_labels.png
+    RUNDIR/.lock             held by the process writing the run (``ilkit.data.lock``)
+
+Round 0 trains on the demonstrations. Round i >= 1 rolls out the previous round's policy mixed with
+the expert (beta_i) or gated by a supervisor, adds the labels (DAgger: at every visited state, or with
+``query`` only at the states its rule picks: ``ilkit.algos.dagger.queries``), retrains and evaluates. A kill loses at
+most the rollout being written: on resume, committed rollouts of the unfinished round are kept and
+skipped, and corrections that no committed rollout lists are ignored, so no episode counts twice.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
+from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
+from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule  # re-exported: the run's API
+from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover, check_query
+from ilkit.algos.dagger.gates import AutoGate, action_deviations, make_gate, regret_deviation
+from ilkit.collect.recorder import collect, dataset_info_for
+from ilkit.data.dataset import Dataset, StepArrays
+from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
+from ilkit.data.lock import holding
+from ilkit.data.schema import ACTION, OBS, DatasetInfo
+from ilkit.data.samplers import make_sampler
+from ilkit.data.windows import Windows
+from ilkit.envs.registry import env_spec, make_env, make_expert
+from ilkit.errors import IlkitError
+from ilkit.algos.dagger.agents import GatedAgent, MixtureAgent
+from ilkit.rollout.runner import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
+from ilkit.policies.checkpoint import load_policy, save_policy
+from ilkit.policies.ensemble import Ensemble
+from ilkit.policies.policy import Policy, build_policy
+from ilkit.policies.renormalize import refit_observation_normalizer
+
+
+# ---- the run -------------------------------------------------------------------------------------------
+class DaggerRun:
+    """One run directory: config, buffers, round log; ``run()`` continues after the last finished round."""
+
+    def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None) -> None:
+        self.cfg, self.root = config, Path(root)
+        self.query = check_query(config.query, config.train_seeds, config.gate)  # None: label every visited state
+        self.on_rollout = on_rollout  # test hook: called after each committed rollout
+        spec = env_spec(config.env)
+        self.risk = spec.risk if config.risk == "env" else None
+        probe = make_env(config.env, **config.env_kwargs)
+        self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
+        expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
+        self.interface = getattr(expert, "interface", "scripted")
+        self.deviation = regret_deviation(expert, self.discrete) if config.gate_deviation == "regret" else None
+        self.cover: NoveltyCover | None = None  # with gate_novelty: the round's known states, shared by its gates
+        if config.gate != "none":  # a human gate or a bad gate setting fails here, before any work, in one line
+            self.new_gate()
+        self.info = dataset_info_for(config.env, probe, config.env_kwargs)
+        probe.close()
+        self._check_inputs()
+
+    def _check_inputs(self) -> None:
+        """One-line errors, before anything is written, for settings that would otherwise fail mid-run."""
+        cfg = self.cfg
+        check_settings(cfg.policy, discrete=self.discrete, execute=cfg.execute, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
+                       depth=cfg.depth)
+        policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, obs_dims=cfg.obs_dims)  # obs_dims vs the env
+        TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr)
+        if cfg.finetune_steps is not None:
+            TrainConfig(steps=cfg.finetune_steps, batch_size=cfg.batch_size, lr=cfg.lr)
+        if not cfg.tau >= 0 or cfg.pre_steps < 0 or cfg.label_pre_steps < 0:
+            raise IlkitError(f"--tau must be >= 0, --pre-steps and --label-pre-steps >= 0, got {cfg.tau}, {cfg.pre_steps} "
+                             f"and {cfg.label_pre_steps}")
+        if cfg.data is not None:  # the demos must be of this env, with its observations and actions
+            ds = Dataset(cfg.data)
+            if ds.info.env_id != cfg.env or ds.info.features[OBS] != self.info.obs or ds.info.features[ACTION] != self.info.action:
+                raise IlkitError(f"--data {cfg.data}: a dataset of env {ds.info.env_id!r} (observation {ds.info.obs.shape}, action "
+                                 f"{ds.info.action.to_json()}), not of {cfg.env!r} (observation {self.info.obs.shape}, action "
+                                 f"{self.info.action.to_json()})")
+        if cfg.init_run is not None:
+            from ilkit.policies.checkpoint import read_config
+
+            if self.query is not None and self.query[0] == "ensemble":
+                raise IlkitError(f"--query {cfg.query}: round 1 asks round 0's trained policies, and --init gives one untrained-here policy")
+
+            if "ensemble" in read_config(cfg.init_run):
+                raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
+
+    @classmethod
+    def resume(cls, root: str | Path, rounds: int | None = None, **kw: Any) -> "DaggerRun":
+        """Reopens RUNDIR with its saved config (``rounds`` may extend it)."""
+        path = Path(root) / "dagger.json"
+        if not path.is_file():
+            raise IlkitError(f"--resume {root}: no dagger.json there (not a DAgger run directory)")
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            raise IlkitError(f"--resume {root}: dagger.json is not UTF-8 text") from None
+        cfg = DaggerConfig.from_json(text, where=f"--resume {root}: dagger.json")
+        if rounds is not None:
+            cfg.rounds = rounds
+        return cls(cfg, root, **kw)
+
+    # ---- bookkeeping ----
+    def finished_rounds(self) -> list[dict[str, Any]]:
+        """Rows of rounds.jsonl; a truncated last line (a kill while appending) is ignored."""
+        rows = read_jsonl(self.root / "rounds.jsonl")
+        return [r for i, r in enumerate(rows) if r.get("round") == i]
+
+    def _commit_round(self, row: dict[str, Any]) -> None:
+        append_jsonl(self.root / "rounds.jsonl", row, self.finished_rounds())
+        rows = self.finished_rounds()
+        keys = list(rows[0])
+        with open(self.root / "rounds.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        plot_rounds(rows, self.root / "success_vs_labels.png")
+
+    # ---- pieces ----
+    def demos(self) -> Dataset:
+        if self.cfg.data is not None:
+            return Dataset(self.cfg.data)
+        if self.cfg.init_run is not None:
+            from ilkit.policies.checkpoint import read_config
+
+            path = read_config(self.cfg.init_run).get("dataset", {}).get("path")
+            if path is None:
+                raise IlkitError(f"--init {self.cfg.init_run}: no training dataset recorded; pass --data DIR")
+            return Dataset(path)
+        root = self.root / "demos"
+        have = len(Dataset(root)) if (root / "meta" / "info.json").is_file() else 0
+        if have < self.cfg.demos:  # a kill during collection: add only what is missing, on new seeds
+            start = self.cfg.seed if have == 0 else max(m.seed or 0 for m in Dataset(root).episodes) + 1
+            collect(self.cfg.env, root, self.cfg.demos - have, seed=start, expert=self.cfg.expert,
+                    env_kwargs=self.cfg.env_kwargs, num_envs=self.cfg.num_envs)
+        return Dataset(root)
+
+    def committed(self, roll: Dataset, upto_round: int) -> list[dict[str, Any]]:
+        """Tags of committed rollouts with round <= ``upto_round`` (the last one per (round, seed))."""
+        seen: dict[tuple[int, int], dict[str, Any]] = {}
+        for m in roll.episodes:
+            if m.tags.get("round", 1 << 30) <= upto_round:
+                seen[(m.tags["round"], m.tags["rollout_seed"])] = m.tags
+        return list(seen.values())
+
+    def training_steps(self, demos: Dataset, corr: Dataset, roll: Dataset, upto_round: int) -> StepArrays:
+        parts = [demos.load_steps()]
+        idx = sorted(i for t in self.committed(roll, upto_round) for i in t["corrections"])
+        if idx:
+            parts.append(corr.load_steps(idx))
+        return concat_steps(parts)
+
+    def fit(self, steps: StepArrays, prev: Policy | None, round_index: int, member: int = 0) -> Policy:
+        """Trains round ``round_index``'s policy ``member`` (0: the one that drives rollouts; see ``train_seeds``)."""
+        cfg = self.cfg
+        finetune = prev is not None and cfg.retrain == "finetune"
+        n_steps = cfg.finetune_steps if finetune and cfg.finetune_steps is not None else cfg.steps
+        seed = cfg.seed + round_index + TRAIN_SEED_STRIDE * member
+        tcfg = TrainConfig(steps=n_steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=seed, progress=False)
+        torch.manual_seed(seed)
+        if finetune:
+            # the same function, read through statistics of all the data so far (member 0 owns ``prev``;
+            # the others start from a fresh copy of it)
+            policy = prev if member == 0 else load_policy(self.root / f"round_{round_index - 1:03d}")
+            refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
+        else:
+            pcfg = policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
+                                     depth=cfg.depth, obs_dims=cfg.obs_dims, **({"execute": cfg.execute} if cfg.execute else {}))
+            policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
+            policy.fit_data(torch.from_numpy(steps.action))
+        sources = np.array([m.source for m in steps.metas])[steps.episode]
+        windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
+        out = self.root / f"round_{round_index:03d}"
+        if member:
+            out = out / f"train_seed_{member}"
+        extra = {"dataset": {"path": str(self.root), "env_id": cfg.env, "env_kwargs": cfg.env_kwargs, "episodes": len(steps.metas),
+                             "steps": int(len(steps.action))},
+                 "dagger": {"round": round_index, "sampler": cfg.sampler, "train_seed": seed}}
+        train(policy, windows, tcfg, out, sampler=make_sampler(cfg.sampler, sources), extra=extra)
+        if member == 0:
+            save_policy(policy, self.root, extra=extra)
+        return policy
+
+    def rollout_plan(self, r: int) -> tuple[float | None, list[int]]:
+        """Round ``r``'s (r >= 1) beta (None: gated, the learner drives and the gate decides) and rollout env seeds."""
+        cfg = self.cfg
+        beta = None if cfg.gate != "none" else beta_schedule(cfg.beta)(r)
+        return beta, [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.episodes_per_round)]
+
+    def new_gate(self) -> AutoGate:
+        """A fresh gate of this run's settings (one per rollout env)."""
+        cfg = self.cfg
+        return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
+                         window=cfg.gate_window, deviation=self.deviation, novelty=self.cover)
+
+    def asker(self, round_index: int, known: StepArrays) -> Asker | None:
+        """Round ``round_index + 1``'s query rule (None: label every visited state), built on round
+        ``round_index``'s policies; ``known`` is what they were trained on (``novelty``'s starting cover)."""
+        if self.query is None:
+            return None
+        kind, value = self.query
+        base = self.root / f"round_{round_index:03d}"
+        if kind == "novelty":
+            driver = load_policy(base)
+            assert isinstance(driver, Policy)
+            return NoveltyAsker(driver, known.obs, value)
+        members = [load_policy(base if j == 0 else base / f"train_seed_{j}") for j in range(self.cfg.train_seeds)]
+        ens = Ensemble([m for m in members if isinstance(m, Policy)])
+        ens.set_inference(deterministic=True)
+        return EnsembleAsker(ens, value)
+
+    def _agents(self, policy: Policy, beta: float | None) -> Callable[[list[gym.Env]], Any]:
+        cfg = self.cfg
+
+        def make_agent(envs: list[gym.Env]) -> Any:
+            learner = PolicyAgent(policy, len(envs), execute=cfg.execute, seed=cfg.seed)
+            expert = ExpertAgent([make_expert(cfg.env, e, cfg.expert) for e in envs], envs[0].action_space)
+            if beta is None:
+                return GatedAgent(learner, expert, self.new_gate)
+            return MixtureAgent(learner, expert, beta)
+        return make_agent
+
+    def _rollout_env(self) -> gym.Env:
+        """An env for learner rollouts: the evaluation env, truncated after ``rollout_steps`` when set."""
+        env = make_env(self.cfg.env, **self.cfg.env_kwargs)
+        return env if self.cfg.rollout_steps is None else gym.wrappers.TimeLimit(env, self.cfg.rollout_steps)
+
+    def evaluate(self, policy: Policy) -> dict[str, float]:
+        """The learner alone on the eval seeds, with the expert watching (labels only, never acting)."""
+        cfg = self.cfg
+        res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
+                           list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
+        dev = np.concatenate([action_deviations(r.extras["learner_action"], r.extras["expert_action"], self.discrete) for r in res])
+        return {"success_rate": float(np.mean([r.success for r in res])), "mean_return": float(np.mean([r.total_return for r in res])),
+                "disagreement": float(np.mean(dev > cfg.tau))}
+
+    # ---- the loop ----
+    def run(self, progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+        """Runs (or continues) rounds 0..cfg.rounds; returns the round rows. The run directory's writer lock
+        is held throughout: a second process on it stops at once with a one-line error."""
+        with holding(self.root, "DAgger run"):
+            return self._run(progress)
+
+    def _run(self, progress: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+        cfg = self.cfg
+        self.root.mkdir(parents=True, exist_ok=True)
+        saved = self.root / "dagger.json"
+        if not saved.is_file():
+            write_json(saved, asdict(cfg))
+        demos = self.demos()
+        corr, roll = buffers(self.root, self.info)
+        rows = self.finished_rounds()
+        for r in range(len(rows), cfg.rounds + 1):
+            prev = load_policy(self.root / f"round_{r - 1:03d}") if r > 0 else None
+            round_stats: list[dict[str, Any]] = []
+            beta = None
+            data: StepArrays | None = None  # what this round's policies train on (None: a given round-0 policy)
+            if r == 0 and cfg.init_run is not None:
+                policy = load_policy(cfg.init_run)
+                if not isinstance(policy, Policy):
+                    raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
+                save_policy(policy, self.root / "round_000")
+            elif r == 0:
+                data = self.training_steps(demos, corr, roll, 0)
+                policy = self.fit(data, None, 0)
+            else:
+                beta, seeds = self.rollout_plan(r)
+                done = {t["rollout_seed"]: t for t in self.committed(roll, r) if t["round"] == r}
+                round_stats = [done[s] for s in seeds if s in done]
+                todo = [s for s in seeds if s not in done]
+
+                known = self.training_steps(demos, corr, roll, r) if todo and (self.query or cfg.gate_novelty is not None) else None
+                asker = self.asker(r - 1, known) if known is not None else None
+                if known is not None and cfg.gate_novelty is not None:  # what round r - 1's driver knows, then this round's labels
+                    self.cover = NoveltyCover(prev, known.obs, cfg.gate_novelty, "--gate-novelty")
+
+                def on_episode(res: EpisodeResult) -> None:
+                    st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
+                                        label_pre_steps=cfg.label_pre_steps, interface=self.interface, tau=cfg.tau, discrete=self.discrete,
+                                        label_mask=None if asker is None else asker(res.obs))
+                    round_stats.append(st)
+                    if self.on_rollout is not None:
+                        self.on_rollout(st)
+
+                if todo:
+                    run_episodes(self._rollout_env, self._agents(prev, beta), todo,
+                                 num_envs=cfg.num_envs, on_episode=on_episode)
+                data = self.training_steps(demos, corr, roll, r)
+                policy = self.fit(data, prev, r)
+            ev = self.evaluate(policy)
+            if cfg.train_seeds > 1 and data is not None:
+                ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j)) for j in range(1, cfg.train_seeds)])
+            corrections = sum(t["labels"] for t in self.committed(roll, r))
+            steps_r = sum(t["steps"] for t in round_stats)
+            row = {"round": r, "beta": beta, "gate": cfg.gate, "sampler": cfg.sampler,
+                   "demo_labels": demos.num_steps, "correction_labels": corrections, "expert_labels": demos.num_steps + corrections,
+                   **ev, "rollout_steps": steps_r,
+                   "rollout_disagreement": (sum(t["disagree_steps"] for t in round_stats) / steps_r) if steps_r else None,
+                   "expert_steps": sum(t["expert_steps"] for t in round_stats),
+                   "interventions": sum(len(t["intervention_segments"]) for t in round_stats) if cfg.gate != "none" else None}
+            self._commit_round(row)
+            rows.append(row)
+            if progress is not None:
+                progress(row)
+        return rows
+
+
+def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:
+    """The mean of several policies' ``evaluate`` figures, with each one's success rate and return kept."""
+    out: dict[str, Any] = {k: float(np.mean([e[k] for e in evs])) for k in evs[0]}
+    return {**out, "success_rates": [e["success_rate"] for e in evs], "mean_returns": [e["mean_return"] for e in evs]}
+
+
+class _Schema:
+    """Duck-types the part of Dataset that ``policy_config_for`` reads (its ``info``)."""
+
+    def __init__(self, info: DatasetInfo) -> None:
+        self.info = info
+
+
+def plot_rounds(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Success rate (and disagreement) vs expert labels, one point per round."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [r["expert_labels"] for r in rows]
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    ax.plot(x, [r["success_rate"] for r in rows], "o-", label="success rate")
+    ax.plot(x, [r["disagreement"] for r in rows], "s--", label="disagreement", alpha=0.7)
+    ax.set_xlabel("expert labels")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
