@@ -16,7 +16,7 @@ from typing import Optional
 import typer
 
 from ilkit.bench.cli import bench_app
-from ilkit.cli_common import EnvKwargs, check_plot_path, typed
+from ilkit.cli_common import ConfigFile, EnvKwargs, JsonOut, SetItems, check_plot_path, resolve, translate_legacy
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
 
@@ -27,25 +27,26 @@ app.add_typer(bench_app, name="bench")
 
 @app.command()
 def collect(
-    env: str = typer.Argument(..., help="ENV name: fork, fork-discrete, or a registered Gymnasium id."),
+    env: str = typer.Argument(..., help="ENV name: fork, fork-discrete, metaworld/<task>, lunarlander, ... or a Gymnasium id."),
     out: Path = typer.Option(..., "--out", help="Dataset directory (created, or appended to if it exists)."),
-    episodes: int = typer.Option(50, "--episodes", help="Episodes to keep."),
-    expert: str = typer.Option("scripted", "--expert", help="Who demonstrates: scripted."),
-    seed: int = typer.Option(0, "--seed", help="First env seed; episode i uses seed+i."),
-    keep: str = typer.Option("success", "--keep", help="success: keep successful episodes only; all: keep failures too."),
-    num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (1 = in this process)."),
-    action_noise: float = typer.Option(0.0, "--action-noise", help="DART: execute expert + noise (std x half-range), record the clean action."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes to keep (default 50)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="First env seed; episode i uses seed+i (default 0)."),
+    num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs run in parallel, one process each (default 1: in this process)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
 ) -> None:
-    """Record expert demonstrations into a crash-safe dataset."""
-    from ilkit.collect import collect as run_collect
+    """Record expert demonstrations into a crash-safe dataset (settings: ilkit.collect.CollectConfig)."""
+    from ilkit.collect.recorder import CollectConfig, collect as run_collect
     from ilkit.envs.registry import parse_env_kwargs
 
-    if num_envs < 1:
-        raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
-    rep = run_collect(env, out, episodes, seed=seed, expert=expert, keep=keep, env_kwargs=parse_env_kwargs(env_kwargs),
-                      num_envs=num_envs, parallel=num_envs > 1, action_noise=action_noise)
+    cfg = resolve(CollectConfig, config, sets, {"env": env, "episodes": episodes, "seed": seed, "num_envs": num_envs,
+                                                "env_kwargs": parse_env_kwargs(env_kwargs) or None})
+    if cfg.num_envs < 1:
+        raise IlkitError(f"--num-envs must be >= 1, got {cfg.num_envs}")
+    rep = run_collect(cfg.env, out, cfg.episodes, seed=cfg.seed, expert=cfg.expert, keep=cfg.keep, env_kwargs=cfg.env_kwargs,
+                      num_envs=cfg.num_envs, parallel=cfg.num_envs > 1, action_noise=cfg.action_noise)
     obj = {"dataset": str(rep.dataset), "kept": rep.kept, "attempts": rep.attempts, "successes": rep.successes}
     _out(obj, json_out, f"collected {rep.kept} episodes into {rep.dataset} ({rep.attempts} attempts, {rep.successes} successful)")
 
@@ -55,7 +56,7 @@ def info(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
     verify: bool = typer.Option(False, "--verify", help="Also read every episode's parquet file and check it "
                                 "against the metadata (rows, columns, shapes, dtypes, finite values)."),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+    json_out: bool = JsonOut,
 ) -> None:
     """Summarize a dataset: episodes, steps, sources, interfaces, success."""
     from ilkit.data import Dataset
@@ -74,54 +75,39 @@ def info(
 @app.command()
 def train(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
-    policy: str = typer.Option("mse", "--policy", help="Head name (see README)."),
-    out: Path = typer.Option(..., "--out", help="Run directory for the checkpoint and metrics.csv."),
-    steps: int = typer.Option(3000, "--steps"),
-    batch_size: int = typer.Option(256, "--batch-size"),
-    chunk: int = typer.Option(1, "--chunk", help="Actions per prediction (k)."),
-    n_obs: int = typer.Option(1, "--n-obs", help="Observation history length."),
-    obs_dims: Optional[str] = typer.Option(None, "--obs-dims", help="Observation indices the policy reads, e.g. 3,7:11,39:48 (default: all)."),
-    lr: float = typer.Option(1e-3, "--lr"),
-    ema: float = typer.Option(0.0, "--ema", help="EMA decay of weights (0 = off)."),
-    obs_noise: float = typer.Option(0.0, "--obs-noise", help="Std of Gaussian noise on the normalized observations (augmentation; 0 = off)."),
-    hidden: int = typer.Option(256, "--hidden"),
-    depth: int = typer.Option(3, "--depth"),
-    execute: str = typer.Option("open-loop", "--execute", help="Default executor stored in the checkpoint."),
-    head_kwargs: Optional[list[str]] = typer.Option(None, "--head-kwargs", help="Head options key=value (repeatable)."),
-    ensemble: int = typer.Option(1, "--ensemble", help="Train N members (seeds seed..seed+N-1) that act as one policy."),
-    ensemble_combine: Optional[str] = typer.Option(None, "--ensemble-combine", help="mean (default for mse) or mixture (default for the other heads)."),
-    seed: int = typer.Option(0, "--seed"),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+    out: Path = typer.Option(..., "--out", help="Run directory for the checkpoint, metrics.csv and train.json."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Head: mse, gaussian, mdn, categorical, ar, diffusion, flow (policy.head)."),
+    chunk: Optional[int] = typer.Option(None, "--chunk", help="Actions per prediction k (policy.chunk)."),
+    steps: Optional[int] = typer.Option(None, "--steps", help="Gradient steps (train.steps)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Training seed (train.seed)."),
+    execute: Optional[str] = typer.Option(None, "--execute", help="Default executor stored in the checkpoint (policy.execute)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
 ) -> None:
-    """Train a behaviour-cloning policy (or an ensemble of them) on a dataset."""
-    from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
-    from ilkit.data import Dataset
-    from ilkit.envs.registry import parse_env_kwargs
-    from ilkit.execute.executors import make_executor
-    from ilkit.policies import HEADS
-    from ilkit.policies.config import parse_obs_dims
-    from ilkit.policies.ensemble import COMBINES
+    """Train a behaviour-cloning policy (or an ensemble) on a dataset (settings: ilkit.algos.bc.BCConfig)."""
+    from dataclasses import asdict
 
-    if policy not in HEADS:
-        raise IlkitError(f"unknown policy {policy!r}: use one of {', '.join(HEADS)}")
-    make_executor(execute, chunk)  # validate before training
-    options = parse_env_kwargs(head_kwargs, "--head-kwargs")
-    if ensemble < 1:
-        raise IlkitError(f"--ensemble must be >= 1, got {ensemble}")
-    if ensemble_combine is not None and (ensemble == 1 or ensemble_combine not in COMBINES):
-        raise IlkitError(f"--ensemble-combine {ensemble_combine!r}: use {' or '.join(COMBINES)}, with --ensemble N > 1")
+    from ilkit.algos import train_ensemble, train_on_dataset
+    from ilkit.algos.bc import BCConfig, check_settings
+    from ilkit.config import save
+    from ilkit.data import Dataset
+
+    cfg = resolve(BCConfig, config, sets, {"policy.head": policy, "policy.chunk": chunk, "train.steps": steps, "train.seed": seed,
+                                           "policy.execute": execute})
+    p = cfg.policy
+    check_settings(p.head, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth, head_kwargs=p.head_kwargs)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):  # never mix a new run with old files
         raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: choose another --out or remove it")
-    cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, ema=ema, obs_noise=obs_noise, seed=seed)
-    shape = dict(chunk=chunk, n_obs=n_obs, hidden=hidden, depth=depth, execute=execute, head_kwargs=options,
-                 obs_dims=parse_obs_dims(obs_dims))
-    if ensemble > 1:
-        _, res = train_ensemble(Dataset(dataset), policy, cfg, ensemble, out, combine=ensemble_combine, **shape)
+    shape = {k: v for k, v in asdict(p).items() if k != "head"}
+    if cfg.ensemble.members > 1:
+        _, res = train_ensemble(Dataset(dataset), p.head, cfg.train, cfg.ensemble.members, out, combine=cfg.ensemble.combine, **shape)
     else:
-        _, res = train_on_dataset(Dataset(dataset), policy, cfg, out, **shape)
-    obj = {"run": str(out), "policy": policy, "steps": steps, "final_loss": res.losses[-1], "ensemble": ensemble,
+        _, res = train_on_dataset(Dataset(dataset), p.head, cfg.train, out, **shape)
+    save(cfg, out / "train.json")
+    obj = {"run": str(out), "policy": p.head, "steps": cfg.train.steps, "final_loss": res.losses[-1], "ensemble": cfg.ensemble.members,
            "train_seconds": res.seconds, "samples_per_s": res.samples_per_second}
-    _out(obj, json_out, f"trained {policy} for {steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
+    _out(obj, json_out, f"trained {p.head} for {cfg.train.steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
 
 
 @app.command("eval")
@@ -129,44 +115,38 @@ def eval_cmd(
     run: Optional[Path] = typer.Argument(None, help="Run directory of a trained policy (omit with --expert)."),
     env: Optional[str] = typer.Option(None, "--env", help="ENV name (default: the policy's training env)."),
     expert: Optional[str] = typer.Option(None, "--expert", help="Evaluate the env's expert instead of a policy."),
-    episodes: int = typer.Option(50, "--episodes"),
-    seed: int = typer.Option(1000, "--seed", help="Episode i uses env seed seed+i (same seeds for policy and expert)."),
-    execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, ensemble:m, blend:M (M may be k or k/2)."),
-    num_envs: int = typer.Option(1, "--num-envs", help="Envs run in parallel, one process each (Gymnasium AsyncVectorEnv); 1 = in this process."),
-    video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes as .mp4 or .gif."),
-    video_episodes: int = typer.Option(3, "--video-episodes"),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes (default 50)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Episode i uses env seed seed+i (default 1000; same seeds for policy and expert)."),
+    execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, temporal:m, blend:M (M may be k or k/2)."),
+    num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs run in parallel, one process each (default 1: in this process)."),
+    video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes (video_episodes, default 3) as .mp4 or .gif."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
-    deterministic: bool = typer.Option(False, "--deterministic", help="Use the head's mean/mode instead of sampling (gaussian, mdn, categorical, ar)."),
-    inference_steps: Optional[int] = typer.Option(None, "--inference-steps", help="Sampling steps for diffusion/flow (no retraining)."),
-    temperature: Optional[float] = typer.Option(None, "--temperature", help="Softmax temperature of categorical/ar draws (no retraining)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
 ) -> None:
-    """Evaluate a policy (or the expert) on seeded episodes."""
+    """Evaluate a policy (or the expert) on seeded episodes (settings: ilkit.eval.evaluate.EvalConfig)."""
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.eval import evaluate_expert, evaluate_policy
+    from ilkit.eval.evaluate import EvalConfig
     from ilkit.eval.report import failed_line, table
 
-    kwargs = parse_env_kwargs(env_kwargs)
+    cfg = resolve(EvalConfig, config, sets, {"env": env, "expert": expert, "episodes": episodes, "seed": seed, "execute": execute,
+                                             "num_envs": num_envs, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
     check_plot_path(plot)
-    if video_episodes < 1:
-        raise IlkitError(f"--video-episodes must be >= 1, got {video_episodes}")
-    render = video_episodes if video else 0
-    if episodes < 1:
-        raise IlkitError(f"--episodes must be >= 1, got {episodes}")
-    if num_envs < 1:
-        raise IlkitError(f"--num-envs must be >= 1, got {num_envs}")
-    parallel = num_envs > 1
-    if expert is not None:
+    render = cfg.video_episodes if video else 0
+    parallel, env, kwargs = cfg.num_envs > 1, cfg.env, cfg.env_kwargs
+    if cfg.expert is not None:
         if run is not None:
             raise IlkitError("give either a RUN directory or --expert, not both")
         if env is None:
             raise IlkitError("--expert needs --env ENV")
-        if execute is not None:
+        if cfg.execute is not None:
             raise IlkitError("--execute applies to policies; an expert acts one step at a time")
-        if deterministic or inference_steps is not None or temperature is not None:
-            raise IlkitError("--deterministic, --inference-steps and --temperature apply to policies, not to --expert")
-        report, results = evaluate_expert(env, episodes, seed=seed, expert=expert, num_envs=num_envs,
+        if cfg.deterministic or cfg.inference_steps is not None or cfg.temperature is not None:
+            raise IlkitError("deterministic, inference_steps and temperature apply to policies, not to --expert")
+        report, results = evaluate_expert(env, cfg.episodes, seed=cfg.seed, expert=cfg.expert, num_envs=cfg.num_envs,
                                           render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     else:
         if run is None:
@@ -175,14 +155,14 @@ def eval_cmd(
         from ilkit.policies.checkpoint import read_config
 
         pol = load_policy(run)
-        pol.set_inference(deterministic=deterministic or None, steps=inference_steps, temperature=temperature)
+        pol.set_inference(deterministic=cfg.deterministic or None, steps=cfg.inference_steps, temperature=cfg.temperature)
         trained_on = read_config(run).get("dataset", {})
         if env is None:  # the training env, under the options its demos were collected with (--env-kwargs adds/overrides)
             env = trained_on.get("env_id")
             kwargs = {**(trained_on.get("env_kwargs") or {}), **kwargs}
         if env is None:
             raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
-        report, results = evaluate_policy(pol, env, episodes, seed=seed, execute=execute, num_envs=num_envs,
+        report, results = evaluate_policy(pol, env, cfg.episodes, seed=cfg.seed, execute=cfg.execute, num_envs=cfg.num_envs,
                                           render_episodes=render, env_kwargs=kwargs, parallel=parallel)
     if video:
         from ilkit.envs.registry import make_env
@@ -204,53 +184,28 @@ def eval_cmd(
 
 @app.command()
 def dagger(
-    ctx: typer.Context,
     env: Optional[str] = typer.Argument(None, help="ENV name (omit with --resume: the run's own env)."),
-    expert: str = typer.Option("scripted", "--expert", help="Who labels: scripted."),
-    policy: str = typer.Option("mse", "--policy", help="Head name (see README)."),
-    rounds: int = typer.Option(5, "--rounds", help="DAgger rounds after round 0 (with --resume: the new total)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Run directory (created)."),
-    demos: int = typer.Option(20, "--demos", help="Initial expert episodes to collect."),
-    data: Optional[Path] = typer.Option(None, "--data", help="Start from this demonstrations dataset instead of collecting."),
-    init: Optional[Path] = typer.Option(None, "--init", help="Start from this trained run as the round-0 policy."),
-    episodes_per_round: int = typer.Option(10, "--episodes-per-round"),
-    beta: str = typer.Option("constant:0", "--beta", help="constant:B, linear:R0 or exponential:p (expert share per step)."),
-    query: str = typer.Option("all", "--query", help="DAgger: all (label every visited state), ensemble:Q (only where the last round's --train-seeds policies disagree by > Q) or novelty:R (only states farther than R, in the policy's normalized observation, from all it was trained on or the round asked)."),
-    retrain: str = typer.Option("scratch", "--retrain", help="scratch or finetune."),
-    finetune_steps: Optional[int] = typer.Option(None, "--finetune-steps", help="With --retrain finetune: training steps of each round after round 0 (default: --steps)."),
-    sampler: str = typer.Option("uniform", "--sampler", help="uniform, balanced:P, iwr, weights:SOURCE=W,..."),
-    gate: str = typer.Option("none", "--gate", help="none (DAgger), auto (simulated supervisor) or human (teleop)."),
-    execute: Optional[str] = typer.Option(None, "--execute", help="Executor for learner rollouts and evaluation."),
-    resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this run after its last finished round."),
-    tau: float = typer.Option(0.3, "--tau", help="Action deviation that counts as disagreement / makes the auto gate take over."),
-    recover_steps: int = typer.Option(5, "--recover-steps", help="Auto gate: safe, agreeing steps before handing back."),
-    gate_window: int = typer.Option(1, "--gate-window", help="Auto gate: average the learner's deviation over the last N steps before comparing with --tau."),
-    gate_deviation: str = typer.Option("action", "--gate-deviation", help="Auto gate: action (|a_learner - a_expert|) or regret (what the learner's proposal gives up by the expert's own scores or costs: lunarlander, metaworld/reach-v3)."),
-    gate_novelty: Optional[float] = typer.Option(None, "--gate-novelty", help="Auto gate: take over where the state is farther than R from all the learner knows (as --query novelty:R), not on deviation; tau then decides only the hand-back."),
-    risk: str = typer.Option("env", "--risk", help="Auto gate: env (also take over when the env's risk predicate fires) or none."),
-    pre_steps: int = typer.Option(5, "--pre-steps", help="Learner steps before an intervention tagged pre_intervention."),
-    label_pre_steps: int = typer.Option(0, "--label-pre-steps", help="Gated runs: the expert also labels the last N learner steps before each take-over (counted as labels)."),
-    rollout_steps: Optional[int] = typer.Option(None, "--rollout-steps", help="Truncate each learner rollout after N steps (default: the env's limit; evaluation is never cut)."),
-    steps: int = typer.Option(2000, "--steps", help="Training steps per round."),
-    train_seeds: int = typer.Option(1, "--train-seeds", help="Policies trained per round from seeds s + r + 1000 j; success and return are their means."),
-    batch_size: int = typer.Option(256, "--batch-size"),
-    hidden: int = typer.Option(256, "--hidden"),
-    depth: int = typer.Option(3, "--depth"),
-    chunk: int = typer.Option(1, "--chunk"),
-    obs_dims: Optional[str] = typer.Option(None, "--obs-dims", help="Observation indices the policy reads, e.g. 3,7:11,39:48 (default: all)."),
-    eval_episodes: int = typer.Option(50, "--eval-episodes"),
-    seed: int = typer.Option(0, "--seed"),
+    out: Optional[Path] = typer.Option(None, "--out", help="Run directory (created); dagger.json there holds the resolved config."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Head name (policy.head; default mse)."),
+    rounds: Optional[int] = typer.Option(None, "--rounds", help="Rounds after round 0 (default 5; with --resume: the new total)."),
+    demos: Optional[int] = typer.Option(None, "--demos", help="Initial expert episodes to collect (default 20)."),
+    gate: Optional[str] = typer.Option(None, "--gate", help="none (DAgger), auto (HG-DAgger, simulated supervisor) or human (gate.kind)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of demos, rollouts and training (default 0)."),
+    resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this run after its last finished round (only --rounds may change)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
 ) -> None:
-    """DAgger / HG-DAgger: roll out, relabel with the expert, aggregate, retrain, evaluate (resumable)."""
-    from ilkit.algos.dagger.loop import DaggerConfig, DaggerRun
+    """DAgger / HG-DAgger: roll out, relabel with the expert, aggregate, retrain, evaluate (resumable;
+    settings: ilkit.algos.dagger.DaggerConfig)."""
+    from ilkit.algos.dagger import DaggerConfig, DaggerRun
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.eval.report import table
-    from ilkit.policies.config import parse_obs_dims
 
     if resume is not None:
-        given = [f"--{name.replace('_', '-')}" for name in ctx.params if name not in ("env", "resume", "rounds", "json_out") and typed(ctx, name)]
+        given = [name for name, v in (("--out", out), ("--policy", policy), ("--demos", demos), ("--gate", gate), ("--seed", seed),
+                                      ("--env-kwargs", env_kwargs), ("--config", config), ("--set", sets)) if v]
         if given:
             raise IlkitError(f"--resume {resume} continues with the run's saved settings (RUNDIR/dagger.json); "
                              f"drop {', '.join(given)} (only --rounds may change)")
@@ -262,13 +217,12 @@ def dagger(
             raise IlkitError("give ENV and --out RUNDIR (or --resume RUNDIR)")
         if (out / "dagger.json").exists():
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
-        cfg = DaggerConfig(env=env, policy=policy, expert=expert, rounds=rounds, demos=demos,
-                           data=str(data) if data else None, init_run=str(init) if init else None,
-                           episodes_per_round=episodes_per_round, beta=beta, query=query, retrain=retrain, finetune_steps=finetune_steps,
-                           sampler=sampler, gate=gate, execute=execute, tau=tau, recover_steps=recover_steps, gate_window=gate_window, gate_deviation=gate_deviation, gate_novelty=gate_novelty, risk=risk, pre_steps=pre_steps,
-                           label_pre_steps=label_pre_steps, rollout_steps=rollout_steps, steps=steps, train_seeds=train_seeds, batch_size=batch_size, hidden=hidden, depth=depth,
-                           chunk=chunk, obs_dims=parse_obs_dims(obs_dims),
-                           eval_episodes=eval_episodes, seed=seed, env_kwargs=parse_env_kwargs(env_kwargs))
+        if gate not in (None, "none", "auto", "human"):
+            raise IlkitError(f"--gate {gate!r}: use none, auto or human")
+        flags = {"env": env, "policy.head": policy, "rounds": rounds, "demos": demos, "seed": seed,
+                 "env_kwargs": parse_env_kwargs(env_kwargs) or None, "gate.kind": gate if gate not in (None, "none") else None}
+        sets = list(sets or []) + (["gate=null"] if gate == "none" else [])
+        cfg = resolve(DaggerConfig, config, sets, flags)
         run = DaggerRun(cfg, out)
     rows = run.run(progress=None if json_out else lambda r: typer.echo(
         f"round {r['round']}: labels {r['expert_labels']}, success {r['success_rate']:.3f}, disagreement {r['disagreement']:.3f}"))
@@ -296,7 +250,10 @@ def main() -> None:
     """Console entry point: IlkitError and bad paths become one line on stderr naming the command, exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
-        rc = app(prog_name="ilkit", standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message
+        argv = sys.argv[1:]
+        command = _command_path(argv)
+        rc = app(args=translate_legacy(argv, command.removeprefix("ilkit").strip(), _options_of(command)), prog_name="ilkit",
+                 standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message
     except IlkitError as e:
         typer.echo(_error_line(_command_path(sys.argv[1:]), str(e)), err=True)
         sys.exit(2)
@@ -326,6 +283,14 @@ def _command_path(args: list[str]) -> str:
             break
         path.append(arg)
     return " ".join(path)
+
+
+def _options_of(command: str) -> set[str]:
+    """The option names the (sub)command ``command`` (``ilkit bench suite``) has today."""
+    cmd = typer.main.get_command(app)
+    for word in command.split()[1:]:
+        cmd = cmd.commands[word]  # type: ignore[attr-defined]
+    return {name for p in getattr(cmd, "params", []) for name in (*p.opts, *p.secondary_opts)}
 
 
 def _error_line(command: str, message: str) -> str:

@@ -1,18 +1,39 @@
-"""Pieces every ``ilkit`` command module shares: list parsing, output, the --env-kwargs option."""
+"""Pieces every ``ilkit`` command module shares: the config options, list parsing, output, old flags.
+
+Every command reads one config dataclass. Its value is, lowest precedence first: the dataclass defaults,
+``--config FILE``, the command's everyday flags (those given), then ``--set key.sub=value`` items.
+"""
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Optional, Sequence, TypeVar
 
 import typer
 
 from ilkit.errors import IlkitError
 
-EnvKwargs = typer.Option(None, "--env-kwargs", help="Env options as key=value (repeatable), e.g. perturb=0.5.")
+T = TypeVar("T")
 
+EnvKwargs = typer.Option(None, "--env-kwargs", help="Env options as key=value (repeatable), e.g. perturb=0.5.")
+ConfigFile = typer.Option(None, "--config", help="Settings file (YAML, TOML or JSON); flags and --set go on top.")
+SetItems = typer.Option(None, "--set", help="One setting, key.sub=value (repeatable), e.g. --set gate.tau=0.2.")
+JsonOut = typer.Option(False, "--json", help="Print one JSON object last.")
 
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
+def resolve(cls: type[T], config: Optional[Path], sets: Optional[list[str]], flags: dict[str, Any]) -> T:
+    """The command's config: defaults < ``config`` file < ``flags`` (dotted key -> value; None = not given)
+    < ``sets``. One-line errors name the file or ``--set`` and the key."""
+    from ilkit.config import apply_overrides, from_dict, read_file, set_path
+
+    data = read_file(config) if config is not None else {}
+    for key, value in flags.items():
+        if value is not None:
+            set_path(data, key, value)
+    return from_dict(cls, apply_overrides(data, sets or []), str(config) if config is not None else "settings")
 
 
 def parse_list(text: str, kind: type, option: str) -> tuple[Any, ...]:
@@ -32,16 +53,121 @@ def check_plot_path(path: Path | None, option: str = "--plot") -> None:
         raise IlkitError(f"{option} {path}: use a file ending in {', '.join(PLOT_SUFFIXES)}")
 
 
-def typed(ctx: typer.Context, name: str) -> bool:
-    """True when option ``name`` (the parameter's name) was given on the command line, not defaulted."""
-    source = ctx.get_parameter_source(name)
-    return source is not None and source.name == "COMMANDLINE"
-
-
 def out(obj: dict, as_json: bool, text: str) -> None:
+    """Prints ``text`` for a person, or with ``as_json`` only ``obj`` as one JSON line."""
     from ilkit.eval.report import json_line
 
     if text and not as_json:
         typer.echo(text)
     if as_json:
         typer.echo(json_line(obj))
+
+
+# ---- old flags -----------------------------------------------------------------------------------------
+# An old flag maps to a dotted key (its value becomes ``--set key=value``), to ``key.*`` (its ``k=v`` value
+# becomes ``--set key.k=v``), to ``key!`` (a switch: ``--set key=true``), or to a function of its value
+# that returns the ``--set`` items.
+Legacy = dict[str, "str | Callable[[str], list[str]]"]
+
+
+def _query(value: str) -> list[str]:
+    from ilkit.algos.dagger.config import QueryConfig
+
+    q = QueryConfig.parse(value)
+    return ["query=null"] if q is None else [f"query.kind={q.kind}", f"query.threshold={q.threshold}"]
+
+
+_GATE = {"--tau": "gate.tau", "--recover-steps": "gate.recover_steps", "--gate-window": "gate.window",
+         "--gate-deviation": "gate.deviation", "--gate-novelty": "gate.novelty", "--risk": "gate.risk",
+         "--label-pre-steps": "gate.label_pre_steps"}
+_SHAPE = {"--hidden": "policy.hidden", "--depth": "policy.depth", "--chunk": "policy.chunk", "--obs-dims": "policy.obs_dims"}
+
+LEGACY: dict[str, Legacy] = {
+    "collect": {"--expert": "expert", "--keep": "keep", "--action-noise": "action_noise"},
+    "train": {"--batch-size": "train.batch_size", "--lr": "train.lr", "--ema": "train.ema", "--obs-noise": "train.obs_noise",
+              "--n-obs": "policy.n_obs", "--head-kwargs": "policy.head_kwargs.*", "--ensemble": "ensemble.members",
+              "--ensemble-combine": "ensemble.combine", **{k: v for k, v in _SHAPE.items() if k != "--chunk"}},
+    "eval": {"--deterministic": "deterministic!", "--inference-steps": "inference_steps", "--temperature": "temperature",
+             "--video-episodes": "video_episodes"},
+    "dagger": {"--expert": "expert", "--data": "data", "--init": "init_run", "--episodes-per-round": "per_round",
+               "--beta": "beta", "--query": _query, "--retrain": "retrain", "--finetune-steps": "finetune_steps",
+               "--sampler": "sampler", "--execute": "policy.execute", "--pre-steps": "gate.pre_steps",
+               "--rollout-steps": "rollout_steps", "--steps": "train.steps", "--train-seeds": "train_seeds",
+               "--batch-size": "train.batch_size", "--eval-episodes": "eval_episodes", **_GATE, **_SHAPE},
+    "bench suite": {"--discrete-policy": "discrete_policy", "--steps": "train.steps", "--batch-size": "train.batch_size",
+                    "--lr": "train.lr", "--obs-noise": "train.obs_noise", "--n-obs": "policy.n_obs", "--chunk": "policy.chunk",
+                    "--hidden": "policy.hidden", "--depth": "policy.depth", "--execute": "execute", "--ensemble": "ensemble",
+                    "--metaworld-obs": "metaworld_obs", "--episodes": "episodes", "--num-envs": "num_envs"},
+    "bench chunking": {"--hidden": "hidden", "--depth": "depth", "--num-envs": "num_envs", "--perturb": "perturb",
+                       "--chunks": "chunks", "--executors": "executors", "--demos": "demos", "--steps": "steps"},
+    "bench multimodal": {"--chunk": "chunk", "--demos": "demos", "--steps": "steps", "--head-kwargs": "head_kwargs.*"},
+    "bench compounding": {"--noise": "noise", "--seeds": "seeds", "--steps": "steps", "--horizons": "horizons"},
+}
+"""Per command path, the flags older ilkit took that now live in its config (one release of grace)."""
+
+LIST_KEYS = ("perturb", "chunks", "executors", "horizons")
+"""Settings that old flags gave as comma-separated text and configs hold as lists."""
+
+
+def _gated(args: list[str]) -> bool:
+    """Whether ``ilkit dagger`` ARGS ask for a gate (``--gate auto|human``)."""
+    for i, arg in enumerate(args):
+        if arg.startswith("--gate="):
+            return arg.split("=", 1)[1] != "none"
+        if arg == "--gate" and i + 1 < len(args):
+            return args[i + 1] != "none"
+    return False
+
+
+def translate_legacy(argv: Sequence[str], command: str, known: set[str]) -> list[str]:
+    """``argv`` with the old flags of ``command`` (a path such as ``bench suite``) rewritten as ``--set``
+    items, each with a one-line deprecation warning; flags the command still has (``known``) stay."""
+    table = LEGACY.get(command, {})
+    out: list[str] = []
+    args = list(argv)
+    i = 0
+    log = logging.getLogger("ilkit")
+    gated = command == "dagger" and _gated(args)
+    while i < len(args):
+        arg = args[i]
+        name, eq, inline = arg.partition("=")
+        target = table.get(name) if name.startswith("--") and name not in known else None
+        if target is None:
+            out.append(arg)
+            i += 1
+            continue
+        if isinstance(target, str) and target.startswith("gate.") and not gated:  # plain DAgger had these for its logs only
+            log.warning("%s is deprecated, and without --gate auto it sets nothing (plain DAgger has no gate): dropped", name)
+            i += 1 if eq else 2
+            continue
+        if isinstance(target, str) and target.endswith("!"):
+            items, i = [f"{target[:-1]}=true"], i + 1
+        else:
+            if eq:
+                value, i = inline, i + 1
+            elif i + 1 < len(args):
+                value, i = args[i + 1], i + 2
+            else:
+                raise IlkitError(f"option {name} requires an argument")
+            if callable(target):
+                items = target(value)
+            elif target.endswith(".*"):
+                key, sep, v = value.partition("=")
+                if not sep:
+                    raise IlkitError(f"{name} {value!r}: expected key=value")
+                items = [f"{target[:-2]}.{key}={v}"]
+            elif target.rsplit(".", 1)[-1] in LIST_KEYS:
+                items = [f"{target}=[{value}]"]
+            else:
+                items = [f"{target}={value}"]
+        log.warning("%s is deprecated: use %s (the old flag goes in the next release)", name,
+                    " ".join(f"--set {s}" for s in items))
+        for s in items:
+            out += ["--set", s]
+    return out
+
+
+def typed(ctx: typer.Context, name: str) -> bool:
+    """True when option ``name`` (the parameter's name) was given on the command line, not defaulted."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name == "COMMANDLINE"

@@ -64,6 +64,10 @@ def parse_value(text: str) -> Any:
     import yaml
 
     try:
+        return json.loads(text)  # numbers as JSON reads them (YAML 1.1 takes 3e-4 for a string)
+    except json.JSONDecodeError:
+        pass
+    try:
         return yaml.safe_load(text) if text.strip() else ""
     except yaml.YAMLError:
         return text
@@ -140,6 +144,11 @@ def _build(cls: type, data: Any, where: str, prefix: str) -> Any:
     unknown = sorted(set(data) - set(names))
     if unknown:
         raise IlkitError(f"{where}: unknown setting {prefix}{unknown[0]} (known here: {', '.join(names)})")
+    for f in dataclasses.fields(cls):  # a partial mapping for a part fills in from that part's default, not its class's
+        if f.name in data and isinstance(data[f.name], dict) and f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+            if dataclasses.is_dataclass(default):
+                data = {**data, f.name: merge(to_dict(default), data[f.name])}
     kwargs = {k: _value(hints[k], v, where, f"{prefix}{k}") for k, v in data.items()}
     try:
         return cls(**kwargs)
@@ -174,11 +183,19 @@ def _value(tp: Any, v: Any, where: str, key: str) -> Any:
         if isinstance(v, int) and not isinstance(v, bool):
             return v
     elif tp is float:
+        if isinstance(v, str):  # YAML 1.1 reads 3e-4 as text
+            try:
+                v = float(v)
+            except ValueError:
+                pass
         if isinstance(v, (int, float)) and not isinstance(v, bool) and not (isinstance(v, float) and math.isnan(v)):
             return float(v)
     elif tp is str:
         if isinstance(v, str):
             return v
+    elif tp is Path:
+        if isinstance(v, (str, Path)):
+            return Path(v)
     elif origin in (list, tuple, abc.Sequence):
         if isinstance(v, (list, tuple)):
             inner = args[0] if args else Any
@@ -193,7 +210,7 @@ def _value(tp: Any, v: Any, where: str, key: str) -> Any:
 
 
 def _describe(tp: Any) -> str:
-    names = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}
+    names = {bool: "true or false", int: "an integer", float: "a number", str: "a string", Path: "a path"}
     if tp in names:
         return names[tp]
     origin = typing.get_origin(tp)

@@ -17,13 +17,14 @@ from tqdm import tqdm
 
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.normalizer import Normalizer
-from ilkit.data.schema import ACTION, OBS
+from ilkit.data.schema import ACTION, OBS, DatasetInfo
 from ilkit.data.windows import Windows
 from ilkit.errors import IlkitError
 from ilkit.policies.checkpoint import read_config, save_ensemble, save_policy
-from ilkit.policies.config import PolicyConfig
+from ilkit.policies.config import PolicyConfig, PolicySpec
 from ilkit.policies.ensemble import Ensemble
 from ilkit.policies.policy import Policy, build_policy
+from ilkit.policies.renormalize import refit_observation_normalizer
 
 # A sampler draws the window indices of one batch: (batch_size, generator) -> (B,) long tensor.
 Sampler = Callable[[int, torch.Generator], torch.Tensor]
@@ -177,20 +178,35 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     return result
 
 
+def fit_policy(steps: StepArrays, info: DatasetInfo, spec: PolicySpec, config: TrainConfig,
+               out_dir: str | Path | None = None, *, init: Policy | None = None, sampler: Sampler | None = None,
+               extra: dict[str, Any] | None = None) -> tuple[Policy, TrainResult]:
+    """The BC recipe on loaded ``steps`` of a dataset with schema ``info``: fit the normalizer, build the
+    policy of ``spec`` (or, with ``init``, continue from that policy, its observation statistics refit to
+    ``steps`` and its first layer rescaled to compute the same function), build windows, train, save.
+    BC and every DAgger round train through here."""
+    torch.manual_seed(config.seed)
+    if init is not None:
+        policy = init
+        refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
+    else:
+        act = info.action
+        pcfg = PolicyConfig.for_data(spec, info.obs.shape, act.size, act.choices)
+        policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
+        policy.fit_data(torch.from_numpy(steps.action))
+    windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
+    return policy, train(policy, windows, config, out_dir, sampler=sampler, extra=extra)
+
+
 def train_on_dataset(dataset: Dataset, head: str, config: TrainConfig, out_dir: str | Path | None = None,
                      episodes: list[int] | None = None, **policy_overrides: Any) -> tuple[Policy, TrainResult]:
-    """The whole BC recipe: load steps, fit the normalizer, build windows and the policy, train, save."""
+    """BC on ``dataset`` (or its ``episodes``) with a ``head`` policy whose other ``PolicySpec`` fields are
+    ``policy_overrides``; saved into ``out_dir`` with the dataset it came from."""
     steps = dataset.load_steps(episodes)
-    pcfg = policy_config_for(dataset, head, **policy_overrides)
-    torch.manual_seed(config.seed)
-    policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
-    policy.fit_data(torch.from_numpy(steps.action))
-    windows = Windows(steps, n_obs=pcfg.n_obs, chunk=pcfg.chunk)
     extra = {"dataset": {"path": str(dataset.root), "env_id": dataset.info.env_id,
                          "env_kwargs": dataset.info.extra.get("env_kwargs", {}), "episodes": len(steps.metas),
                          "steps": int(len(steps.action)), "features": {k: f.to_json() for k, f in dataset.info.features.items()}}}
-    result = train(policy, windows, config, out_dir, extra=extra)
-    return policy, result
+    return fit_policy(steps, dataset.info, PolicySpec(head=head, **policy_overrides), config, out_dir, extra=extra)
 
 
 def train_ensemble(dataset: Dataset, head: str, config: TrainConfig, members: int, out_dir: str | Path | None = None,
@@ -237,3 +253,30 @@ def _tensorboard(out_dir: str | Path | None) -> Any:
     except ImportError:
         return None
     return SummaryWriter(str(Path(out_dir) / "tb"))
+
+
+@dataclass
+class EnsembleConfig:
+    """Members trained on the same data (seeds seed..seed+N-1) that act as one policy."""
+
+    members: int = 1
+    """1: a single policy."""
+    combine: str | None = None
+    """``mean`` (default for mse) or ``mixture`` (default for the other heads); see ``ilkit.policies.ensemble``."""
+
+    def __post_init__(self) -> None:
+        from ilkit.policies.ensemble import COMBINES
+
+        if self.members < 1:
+            raise IlkitError(f"ensemble.members must be >= 1, got {self.members}")
+        if self.combine is not None and (self.members == 1 or self.combine not in COMBINES):
+            raise IlkitError(f"ensemble.combine {self.combine!r}: use {' or '.join(COMBINES)}, with ensemble.members > 1")
+
+
+@dataclass
+class BCConfig:
+    """``ilkit train``'s settings: the policy, the optimisation and the ensemble."""
+
+    policy: PolicySpec = field(default_factory=PolicySpec)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    ensemble: EnsembleConfig = field(default_factory=EnsembleConfig)

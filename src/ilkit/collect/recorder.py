@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -117,3 +117,45 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
     if kept < episodes:
         raise IlkitError(f"collect {env_name}: kept only {kept} of {episodes} episodes after {attempts} attempts (try --keep all)")
     return CollectReport(kept=kept, attempts=attempts, successes=successes, dataset=Path(out))
+
+
+def ensure_demos(env_name: str, path: str | Path, n: int, *, seed: int = 0, env_kwargs: dict[str, Any] | None = None,
+                 **collect_kwargs: Any) -> Dataset:
+    """A dataset at ``path`` with at least ``n`` episodes of ``env_name``, collecting only what it lacks.
+
+    The one seed rule: an empty dataset is collected from ``seed`` on; one that holds episodes (a kill
+    mid-collection, or a smaller earlier run) continues after the highest seed it holds, so no seed is
+    used twice. ``collect_kwargs`` go to ``collect`` (``expert``, ``keep``, ``num_envs``, ...).
+    """
+    path = Path(path)
+    have = Dataset(path) if (path / "meta" / "info.json").is_file() else None
+    if have is not None and len(have) >= n:
+        return have
+    seeds = [m.seed for m in have.episodes if m.seed is not None] if have is not None else []
+    if have is not None and len(seeds) < len(have):
+        raise IlkitError(f"dataset {path}: episodes without a seed (not collected by ilkit), so the next seed is unknown")
+    collect(env_name, path, n - (len(have) if have is not None else 0), seed=max(seeds) + 1 if seeds else seed,
+            env_kwargs=env_kwargs, **collect_kwargs)
+    return Dataset(path)
+
+
+@dataclass
+class CollectConfig:
+    """``ilkit collect``'s settings (``collect``'s arguments; it checks them)."""
+
+    env: str = "fork"
+    """ENV name."""
+    episodes: int = 50
+    """Episodes to keep."""
+    expert: str = "scripted"
+    """Who demonstrates."""
+    seed: int = 0
+    """First env seed; later episodes take the next seeds."""
+    keep: str = "success"
+    """``success``: keep successful episodes only (where the env reports success); ``all``: failures too."""
+    num_envs: int = 1
+    """Envs run together, one worker process each when > 1."""
+    action_noise: float = 0.0
+    """DART: execute the expert's action plus noise (std x half-range), record the clean action."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Env options (``--env-kwargs k=v``)."""

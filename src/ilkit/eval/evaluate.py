@@ -10,8 +10,39 @@ import gymnasium as gym
 import numpy as np
 
 from ilkit.envs.registry import make_env, make_expert
+from ilkit.errors import IlkitError
 from ilkit.rollout.runner import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
 from ilkit.policies.checkpoint import check_env_compatible
+
+
+@dataclass
+class EvalConfig:
+    """``ilkit eval``'s settings."""
+
+    env: str | None = None
+    """ENV name (default: the policy's training env, under the options its demos were collected with)."""
+    expert: str | None = None
+    """Evaluate this expert of ``env`` instead of a policy."""
+    episodes: int = 50
+    seed: int = 1000
+    """Episode i uses env seed seed + i (the same seeds for policy and expert)."""
+    execute: str | None = None
+    """Executor spec (default: the policy's): open-loop, receding:M, temporal:m, blend:M."""
+    num_envs: int = 1
+    """Envs run together, one worker process each when > 1."""
+    deterministic: bool = False
+    """The head's mean/mode instead of a draw (gaussian, mdn, categorical, ar)."""
+    inference_steps: int | None = None
+    """Sampling steps of diffusion/flow (no retraining)."""
+    temperature: float | None = None
+    """Softmax temperature of categorical/ar draws (no retraining)."""
+    video_episodes: int = 3
+    """Episodes saved with ``--video``."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1 or self.num_envs < 1 or self.video_episodes < 1:
+            raise IlkitError(f"episodes, num_envs and video_episodes must be >= 1, got {self.episodes}, {self.num_envs}, {self.video_episodes}")
 
 
 @dataclass

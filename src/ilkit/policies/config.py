@@ -1,4 +1,5 @@
-"""The flat, typed policy config stored in every checkpoint's config.json."""
+"""Policy configs: ``PolicySpec`` (what a user chooses) and ``PolicyConfig`` (plus the data's shapes), the
+latter stored in every checkpoint's config.json."""
 
 from __future__ import annotations
 
@@ -9,17 +10,12 @@ from ilkit.errors import IlkitError
 
 
 @dataclass
-class PolicyConfig:
-    """Everything needed to rebuild a policy's modules (weights come from model.safetensors)."""
+class PolicySpec:
+    """What a user chooses about a policy; the data supplies the rest (``PolicyConfig``). The ``policy``
+    part of every training config (``--set policy.chunk=8``)."""
 
     head: str = "mse"
     """Output distribution: a name in ``ilkit.policies.registry.HEADS``."""
-    obs_shape: tuple[int, ...] = (1,)
-    """Shape of one observation step."""
-    action_dim: int = 1
-    """Action size per step (1 for discrete actions)."""
-    action_choices: int | None = None
-    """Number of discrete choices, or None for continuous actions."""
     chunk: int = 1
     """Actions predicted per query: pi(a_t..a_t+k-1 | o_t-n_obs+1..o_t)."""
     n_obs: int = 1
@@ -38,15 +34,33 @@ class PolicyConfig:
     """Head-specific options, e.g. ``{"components": 5}`` for mdn; see each head's docstring."""
 
     def __post_init__(self) -> None:
-        self.obs_shape = tuple(int(s) for s in self.obs_shape)
+        if isinstance(self.obs_dims, str):
+            self.obs_dims = parse_obs_dims(self.obs_dims)
         if self.chunk < 1:
-            raise IlkitError(f"chunk must be >= 1, got {self.chunk}")
+            raise IlkitError(f"policy.chunk must be >= 1, got {self.chunk}")
         if self.n_obs < 1:
-            raise IlkitError(f"n_obs must be >= 1, got {self.n_obs}")
+            raise IlkitError(f"policy.n_obs must be >= 1, got {self.n_obs}")
         if self.hidden < 1 or self.depth < 0:
-            raise IlkitError(f"hidden must be >= 1 and depth >= 0, got hidden={self.hidden}, depth={self.depth}")
+            raise IlkitError(f"policy.hidden must be >= 1 and policy.depth >= 0, got hidden={self.hidden}, depth={self.depth}")
         if not 0.0 <= self.dropout < 1.0:
-            raise IlkitError(f"dropout must be in [0, 1), got {self.dropout}")
+            raise IlkitError(f"policy.dropout must be in [0, 1), got {self.dropout}")
+
+
+@dataclass
+class PolicyConfig(PolicySpec):
+    """Everything needed to rebuild a policy's modules (weights come from model.safetensors): the user's
+    ``PolicySpec`` plus the shapes of the data it was fitted on."""
+
+    obs_shape: tuple[int, ...] = (1,)
+    """Shape of one observation step."""
+    action_dim: int = 1
+    """Action size per step (1 for discrete actions)."""
+    action_choices: int | None = None
+    """Number of discrete choices, or None for continuous actions."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.obs_shape = tuple(int(s) for s in self.obs_shape)
         if self.obs_dims is not None:
             self.obs_dims = [int(i) for i in self.obs_dims]
             if len(self.obs_shape) != 1:
@@ -55,6 +69,16 @@ class PolicyConfig:
             if not self.obs_dims or bad or len(set(self.obs_dims)) != len(self.obs_dims):
                 raise IlkitError(f"obs_dims {self.obs_dims}: need distinct indices in [0, {self.obs_shape[0]}) "
                                  f"(the observation has {self.obs_shape[0]} dimensions)")
+
+    @classmethod
+    def for_data(cls, spec: PolicySpec, obs_shape: tuple[int, ...], action_dim: int, action_choices: int | None) -> "PolicyConfig":
+        """``spec`` completed with the data's shapes."""
+        return cls(**asdict(spec), obs_shape=obs_shape, action_dim=action_dim, action_choices=action_choices)
+
+    @property
+    def spec(self) -> PolicySpec:
+        """The user's part of this config."""
+        return PolicySpec(**{f.name: getattr(self, f.name) for f in fields(PolicySpec)})
 
     @property
     def discrete(self) -> bool:

@@ -9,7 +9,9 @@ import pytest
 import torch
 
 from ilkit.algos.dagger.buffers import buffers, intervention_segments, pre_intervention_flags, record_rollout
-from ilkit.algos.dagger.loop import DaggerConfig, DaggerRun, beta_schedule
+from ilkit.algos.dagger.config import DaggerConfig, GateConfig, QueryConfig, from_legacy
+from ilkit.algos.dagger.loop import DaggerRun, beta_schedule
+from ilkit.config import from_dict, load, save
 from ilkit.algos.dagger.queries import NoveltyCover, novel_states
 from ilkit.data import Dataset
 from ilkit.data.normalizer import Normalizer
@@ -22,6 +24,11 @@ from ilkit.policies.checkpoint import load_policy, read_config
 from ilkit.policies.config import PolicyConfig
 from ilkit.policies.policy import Policy, build_policy
 
+def flat_config(**flat) -> DaggerConfig:
+    """A DaggerConfig from the old flat field names (as older dagger.json files and old flags hold them)."""
+    return from_dict(DaggerConfig, from_legacy(flat, strict=True))
+
+
 TINY = dict(steps=20, batch_size=32, hidden=16, depth=1, eval_episodes=2, num_envs=4, env_kwargs={"horizon": 15})
 
 
@@ -30,7 +37,7 @@ def test_beta_schedules():
     assert [beta_schedule("linear:4")(i) for i in (1, 2, 4, 6)] == [0.75, 0.5, 0.0, 0.0]
     assert beta_schedule("exponential:0.5")(3) == pytest.approx(0.125)
     for bad in ("constant:2", "linear:0", "exponential:-1", "cosine:1", "constant"):
-        with pytest.raises(IlkitError, match="--beta"):
+        with pytest.raises(IlkitError, match="beta"):
             beta_schedule(bad)
 
 
@@ -77,7 +84,7 @@ def test_intervention_segments_and_pre_intervention_tags():
 
 
 def test_record_rollout_writes_only_expert_segments_with_exact_tags(tmp_path):
-    run = DaggerRun(DaggerConfig(env="track", gate="auto", **TINY), tmp_path / "run")
+    run = DaggerRun(flat_config(env="track", gate="auto", **TINY), tmp_path / "run")
     corr, roll = buffers(tmp_path / "run", run.info)
     T = 13
     acted = np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 1, 1, 0], bool)
@@ -100,7 +107,7 @@ def test_record_rollout_writes_only_expert_segments_with_exact_tags(tmp_path):
 
 
 def test_record_rollout_labels_the_learner_steps_before_each_take_over_when_asked(tmp_path):
-    run = DaggerRun(DaggerConfig(env="track", gate="auto", **TINY), tmp_path / "run")
+    run = DaggerRun(flat_config(env="track", gate="auto", **TINY), tmp_path / "run")
     corr, roll = buffers(tmp_path / "run", run.info)
     T = 13
     acted = np.array([0, 1, 1, 0, 0, 0, 0, 0, 1, 0, 1, 1, 0], bool)  # take-overs [1, 3), [8, 9), [10, 12)
@@ -125,9 +132,9 @@ def test_record_rollout_labels_the_learner_steps_before_each_take_over_when_aske
 
 
 def test_a_gated_run_counts_and_trains_on_the_pre_take_over_labels(tmp_path):
-    with pytest.raises(IlkitError, match="--label-pre-steps >= 0"):
-        DaggerRun(DaggerConfig(env="track", gate="auto", label_pre_steps=-1, **TINY), tmp_path / "bad")
-    cfg = DaggerConfig(env="track", gate="auto", tau=1.0, recover_steps=1, label_pre_steps=2, rounds=1, episodes_per_round=3, **TINY)
+    with pytest.raises(IlkitError, match="gate.label_pre_steps must be >= 0"):
+        DaggerRun(flat_config(env="track", gate="auto", label_pre_steps=-1, **TINY), tmp_path / "bad")
+    cfg = flat_config(env="track", gate="auto", tau=1.0, recover_steps=1, label_pre_steps=2, rounds=1, episodes_per_round=3, **TINY)
     rows = DaggerRun(cfg, tmp_path / "run").run()
     corr = Dataset(tmp_path / "run" / "corrections")
     rolls = [e.tags for e in Dataset(tmp_path / "run" / "rollouts").episodes]
@@ -139,15 +146,15 @@ def test_a_gated_run_counts_and_trains_on_the_pre_take_over_labels(tmp_path):
 
 def test_a_novelty_gated_run_takes_over_exactly_where_a_state_is_new_to_its_driver(tmp_path):
     for bad in (dict(gate="none"), dict(gate="auto", gate_novelty=-1.0), dict(gate="auto", gate_novelty=float("nan"))):
-        with pytest.raises(IlkitError, match="--gate-novelty"):
-            DaggerConfig(env="track", **{"gate_novelty": 0.5, **bad})
+        with pytest.raises(IlkitError, match="gate_novelty is a gate setting|gate.novelty"):
+            flat_config(env="track", **{"gate_novelty": 0.5, **bad})
     # tau 9: no deviation ever holds control, so the expert hands back after one recovered step
-    cfg = DaggerConfig(env="track", demos=2, gate="auto", gate_novelty=0.3, tau=9.0, recover_steps=1, rounds=2,
+    cfg = flat_config(env="track", demos=2, gate="auto", gate_novelty=0.3, tau=9.0, recover_steps=1, rounds=2,
                        episodes_per_round=3, **{**TINY, "num_envs": 1})
     root = tmp_path / "run"
     run = DaggerRun(cfg, root)
     rows = run.run()
-    assert DaggerConfig.from_json((root / "dagger.json").read_text()).gate_novelty == 0.3
+    assert load(DaggerConfig, root / "dagger.json").gate.novelty == 0.3 == DaggerRun.resume(root).cfg.gate.novelty
     roll, corr, demos = Dataset(root / "rollouts"), Dataset(root / "corrections"), Dataset(root / "demos")
     takeovers = 0
     for r in (1, 2):  # replay each round's novelty checks over its rollouts, one step at a time, in order
@@ -172,7 +179,7 @@ def test_a_novelty_gated_run_takes_over_exactly_where_a_state_is_new_to_its_driv
 
 
 def test_record_rollout_with_a_query_mask_writes_only_the_queried_steps(tmp_path):
-    run = DaggerRun(DaggerConfig(env="track", **TINY), tmp_path / "run")
+    run = DaggerRun(flat_config(env="track", **TINY), tmp_path / "run")
     corr, roll = buffers(tmp_path / "run", run.info)
     T = 9
     mask = np.array([1, 1, 0, 0, 1, 0, 0, 1, 1], bool)
@@ -196,13 +203,13 @@ def test_record_rollout_with_a_query_mask_writes_only_the_queried_steps(tmp_path
 
 
 def test_ensemble_queries_label_only_where_the_last_rounds_policies_disagree(tmp_path):
-    with pytest.raises(IlkitError, match="needs --train-seeds >= 2"):
-        DaggerConfig(env="track", query="ensemble:0.1")
-    with pytest.raises(IlkitError, match="--query 'ensemble:-1'"):
-        DaggerConfig(env="track", query="ensemble:-1", train_seeds=2)
-    with pytest.raises(IlkitError, match="--gate none"):
-        DaggerConfig(env="track", query="ensemble:0.1", train_seeds=2, gate="auto")
-    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=3, train_seeds=2, query="ensemble:0.035", **TINY)
+    with pytest.raises(IlkitError, match="needs train_seeds >= 2"):
+        flat_config(env="track", query="ensemble:0.1")
+    with pytest.raises(IlkitError, match="query.threshold must be >= 0"):
+        flat_config(env="track", query="ensemble:-1", train_seeds=2)
+    with pytest.raises(IlkitError, match="query needs plain DAgger"):
+        flat_config(env="track", query="ensemble:0.1", train_seeds=2, gate="auto")
+    cfg = flat_config(env="track", demos=2, rounds=1, episodes_per_round=3, train_seeds=2, query="ensemble:0.035", **TINY)
     run = DaggerRun(cfg, tmp_path / "run")
     rows = run.run()
     roll = Dataset(tmp_path / "run" / "rollouts")
@@ -238,15 +245,15 @@ def test_novel_states_cover_the_new_part_greedily_in_order():
 
 
 def test_novelty_queries_label_only_states_far_from_what_the_learner_has_seen(tmp_path):
-    with pytest.raises(IlkitError, match="--query 'novelty:-1'"):
-        DaggerConfig(env="track", query="novelty:-1")
-    with pytest.raises(IlkitError, match="--gate none"):
-        DaggerConfig(env="track", query="novelty:0.5", gate="auto")
-    cfg = DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=3, query="novelty:0.3", **TINY)
+    with pytest.raises(IlkitError, match="query.threshold must be >= 0"):
+        flat_config(env="track", query="novelty:-1")
+    with pytest.raises(IlkitError, match="query needs plain DAgger"):
+        flat_config(env="track", query="novelty:0.5", gate="auto")
+    cfg = flat_config(env="track", demos=2, rounds=2, episodes_per_round=3, query="novelty:0.3", **TINY)
     root = tmp_path / "run"
     run = DaggerRun(cfg, root)
     rows = run.run()
-    assert DaggerConfig.from_json((root / "dagger.json").read_text()).query == "novelty:0.3"
+    assert load(DaggerConfig, root / "dagger.json").query == QueryConfig("novelty", 0.3)
     roll, corr = Dataset(root / "rollouts"), Dataset(root / "corrections")
     demos = Dataset(root / "demos")
     queried = []
@@ -270,7 +277,7 @@ def test_novelty_queries_label_only_states_far_from_what_the_learner_has_seen(tm
 
 
 def test_dagger_round_labels_are_the_experts_at_visited_states(tmp_path):
-    rows = DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=3, **TINY), tmp_path / "run").run()
+    rows = DaggerRun(flat_config(env="track", demos=2, rounds=1, episodes_per_round=3, **TINY), tmp_path / "run").run()
     assert [r["round"] for r in rows] == [0, 1] and rows[1]["expert_labels"] == rows[0]["expert_labels"] + 45
     corr = Dataset(tmp_path / "run" / "corrections")
     assert [m.source for m in corr.episodes] == ["policy"] * 3
@@ -285,7 +292,7 @@ def test_dagger_round_labels_are_the_experts_at_visited_states(tmp_path):
 def test_finetune_continues_the_last_rounds_policy_and_scratch_starts_afresh(tmp_path):
     def round_weights(retrain):
         root = tmp_path / retrain
-        DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, retrain=retrain, **TINY), root).run()
+        DaggerRun(flat_config(env="track", demos=2, rounds=1, episodes_per_round=2, retrain=retrain, **TINY), root).run()
         return [load_policy(root / f"round_{i:03d}") for i in (0, 1)]
 
     def distance(a, b):  # past the first layer, which a refit normalizer rescales
@@ -303,7 +310,7 @@ def test_finetune_continues_the_last_rounds_policy_and_scratch_starts_afresh(tmp
 
 def test_finetune_steps_set_the_training_of_fine_tuned_rounds_only(tmp_path):
     root = tmp_path / "run"
-    DaggerRun(DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=1, retrain="finetune", finetune_steps=7, **TINY), root).run()
+    DaggerRun(flat_config(env="track", demos=2, rounds=2, episodes_per_round=1, retrain="finetune", finetune_steps=7, **TINY), root).run()
 
     def last_step(i):
         rows = list(csv.DictReader((root / f"round_{i:03d}" / "metrics.csv").read_text().splitlines()))
@@ -311,14 +318,14 @@ def test_finetune_steps_set_the_training_of_fine_tuned_rounds_only(tmp_path):
 
     assert [last_step(i) for i in (0, 1, 2)] == [TINY["steps"] - 1, 6, 6]
     for bad in (dict(finetune_steps=7), dict(retrain="finetune", finetune_steps=0)):
-        with pytest.raises(IlkitError, match="--finetune-steps"):
-            DaggerConfig(env="track", **bad)
+        with pytest.raises(IlkitError, match="finetune_steps"):
+            flat_config(env="track", **bad)
 
 
 def test_train_seeds_average_each_round_and_leave_the_rollouts_as_they_were(tmp_path):
-    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, **TINY)
+    cfg = flat_config(env="track", demos=2, rounds=1, episodes_per_round=2, **TINY)
     one = DaggerRun(cfg, tmp_path / "one").run()
-    three = DaggerRun(DaggerConfig(**{**asdict(cfg), "train_seeds": 3}), tmp_path / "three").run()
+    three = DaggerRun(flat_config(**{**asdict(cfg), "train_seeds": 3}), tmp_path / "three").run()
     for a, b in zip(one, three):
         assert b["expert_labels"] == a["expert_labels"]  # policy 0 is the single run's policy: same rollouts
         assert b["success_rates"][0] == a["success_rate"] and b["mean_returns"][0] == a["mean_return"]
@@ -327,12 +334,12 @@ def test_train_seeds_average_each_round_and_leave_the_rollouts_as_they_were(tmp_
     seeds = [read_config(tmp_path / "three" / "round_001" / sub)["dagger"]["train_seed"] for sub in ("", "train_seed_1", "train_seed_2")]
     assert seeds == [1, 1001, 2001]
     assert "success_rates" not in one[1]
-    with pytest.raises(IlkitError, match="--train-seeds"):
-        DaggerConfig(env="track", train_seeds=0)
+    with pytest.raises(IlkitError, match="train_seeds and num_envs must be >= 1"):
+        flat_config(env="track", train_seeds=0)
 
 
 def test_fine_tuned_extra_policies_start_from_the_last_rounds_policy_0(tmp_path):
-    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=1, retrain="finetune", finetune_steps=3, train_seeds=2, **TINY)
+    cfg = flat_config(env="track", demos=2, rounds=1, episodes_per_round=1, retrain="finetune", finetune_steps=3, train_seeds=2, **TINY)
     DaggerRun(cfg, tmp_path / "run").run()
     driver, extra = (load_policy(tmp_path / "run" / "round_001" / sub) for sub in ("", "train_seed_1"))
     apart = [float((p - q).detach().abs().max()) for p, q in zip(driver.parameters(), extra.parameters())]
@@ -342,7 +349,7 @@ def test_fine_tuned_extra_policies_start_from_the_last_rounds_policy_0(tmp_path)
 def test_scratch_rounds_show_the_head_its_training_actions_as_bc_does(tmp_path, monkeypatch):
     seen = []
     monkeypatch.setattr(Policy, "fit_data", lambda self, actions: seen.append(len(actions)))
-    rows = DaggerRun(DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=1, **TINY), tmp_path / "run").run()
+    rows = DaggerRun(flat_config(env="track", demos=2, rounds=1, episodes_per_round=1, **TINY), tmp_path / "run").run()
     assert seen == [rows[0]["expert_labels"], rows[1]["expert_labels"]]
 
 
@@ -355,15 +362,15 @@ def episode_length(env):
 
 
 def test_rollout_steps_caps_learner_rollouts_but_not_evaluation(tmp_path):
-    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=2, rollout_steps=6, **TINY)
+    cfg = flat_config(env="track", demos=2, rounds=1, episodes_per_round=2, rollout_steps=6, **TINY)
     rows = DaggerRun(cfg, tmp_path / "run").run()
     roll = Dataset(tmp_path / "run" / "rollouts")
     assert [m.length for m in roll.episodes] == [6, 6] and all(ep.truncated[-1] for ep in roll.iter_episodes())
     assert rows[1]["correction_labels"] == 12 and rows[1]["rollout_steps"] == 12
     run = DaggerRun(cfg, tmp_path / "run")
     assert [episode_length(run._rollout_env()), episode_length(make_env("track", horizon=15))] == [6, 15]
-    with pytest.raises(IlkitError, match="--rollout-steps"):
-        DaggerConfig(env="track", rollout_steps=0)
+    with pytest.raises(IlkitError, match="rollout_steps must be >= 1"):
+        flat_config(env="track", rollout_steps=0)
 
 
 class Kill(Exception):
@@ -371,7 +378,7 @@ class Kill(Exception):
 
 
 def test_resume_after_a_kill_mid_round_gives_the_same_rounds_and_no_duplicates(tmp_path):
-    cfg = DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=3, gate="auto", tau=0.05, **TINY)
+    cfg = flat_config(env="track", demos=2, rounds=2, episodes_per_round=3, gate="auto", tau=0.05, **TINY)
     seen = []
 
     def kill_in_round_2(st):
@@ -399,7 +406,7 @@ def test_resume_after_a_kill_mid_round_gives_the_same_rounds_and_no_duplicates(t
 
 
 def test_novelty_queries_after_a_kill_mid_round_are_those_of_an_unbroken_run(tmp_path):
-    cfg = DaggerConfig(env="track", demos=2, rounds=2, episodes_per_round=3, query="novelty:0.3", **TINY)
+    cfg = flat_config(env="track", demos=2, rounds=2, episodes_per_round=3, query="novelty:0.3", **TINY)
     DaggerRun(cfg, tmp_path / "whole").run()
     seen = []
 
@@ -419,11 +426,11 @@ def test_novelty_queries_after_a_kill_mid_round_are_those_of_an_unbroken_run(tmp
 
 def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
     with pytest.raises(IlkitError, match="teleop device"):
-        DaggerRun(DaggerConfig(env="track", gate="human", **TINY), tmp_path / "h")
+        DaggerRun(flat_config(env="track", gate="human", **TINY), tmp_path / "h")
     assert not (tmp_path / "h").exists()
     for bad in (dict(retrain="warm"), dict(gate="robot"), dict(beta="linear:-1"), dict(risk="sometimes")):
         with pytest.raises(IlkitError):
-            DaggerConfig(env="track", **bad)
+            flat_config(env="track", **bad)
     with pytest.raises(IlkitError, match="dagger.json"):
         DaggerRun.resume(tmp_path)
 
@@ -431,12 +438,12 @@ def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
 @pytest.mark.parametrize("bad, message", [
     (dict(policy="nope"), "unknown policy 'nope'"), (dict(policy="categorical"), "needs discrete actions"),
     (dict(execute="bogus"), "unknown executor"), (dict(chunk=0), "chunk must be >= 1"), (dict(steps=0), "steps and batch_size"),
-    (dict(obs_dims=[9]), "obs_dims"), (dict(tau=-1.0), "--tau must be >= 0"), (dict(data="/nonexistent/d"), "no such directory"),
+    (dict(obs_dims=[9]), "obs_dims"), (dict(gate="auto", tau=-1.0), "gate.tau must be >= 0"), (dict(data="/nonexistent/d"), "no such directory"),
     (dict(init_run="/nonexistent/r"), "run /nonexistent/r: no such directory"),
 ])
 def test_bad_settings_fail_before_the_run_directory_is_written(tmp_path, bad, message):
     with pytest.raises(IlkitError, match=message):
-        DaggerRun(DaggerConfig(env="track", **{**TINY, **bad}), tmp_path / "run")
+        DaggerRun(flat_config(env="track", **{**TINY, **bad}), tmp_path / "run")
     assert not (tmp_path / "run").exists()
 
 
@@ -445,14 +452,14 @@ def test_data_of_another_env_is_refused(tmp_path):
 
     collect("fork", tmp_path / "fork", 1, seed=0)
     with pytest.raises(IlkitError, match="a dataset of env 'fork'.*not of 'track'"):
-        DaggerRun(DaggerConfig(env="track", data=str(tmp_path / "fork"), **TINY), tmp_path / "run")
+        DaggerRun(flat_config(env="track", data=str(tmp_path / "fork"), **TINY), tmp_path / "run")
 
 
 @pytest.mark.parametrize("text, message", [
-    ("{", "not valid JSON"), ("[]", "must hold a JSON object"), ('{"env": "track", "zzz": 1}', "unknown fields zzz"),
-    ('{"env": "track", "rounds": "2"}', "field rounds = '2' is not of type int"),
-    ('{"env": "track", "env_kwargs": []}', "field env_kwargs = \\[\\] is not of type dict"),
-    ('{"env": "track", "obs_dims": [true]}', "field obs_dims"),
+    ("{", "not valid JSON"), ("[]", "must hold a JSON object"), ('{"env": "track", "zzz": 1}', "unknown setting zzz"),
+    ('{"env": "track", "rounds": "2"}', "rounds = '2' is not an integer"),
+    ('{"env": "track", "env_kwargs": []}', "env_kwargs = \\[\\] is not a mapping"),
+    ('{"env": "track", "obs_dims": [true]}', "policy.obs_dims\\[0\\] = True is not an integer"),
 ])
 def test_a_damaged_dagger_json_is_one_line_on_resume(tmp_path, text, message):
     (tmp_path / "dagger.json").write_text(text)
@@ -467,7 +474,7 @@ def test_an_ensemble_init_run_is_a_one_line_error(tmp_path):
     collect("track", tmp_path / "demos", 2, seed=0, env_kwargs={"horizon": 15})
     train_ensemble(Dataset(tmp_path / "demos"), "mse", TrainConfig(steps=5, batch_size=16, progress=False), 2,
                    tmp_path / "ens", hidden=8, depth=1)
-    cfg = DaggerConfig(env="track", data=str(tmp_path / "demos"), init_run=str(tmp_path / "ens"), rounds=1, **TINY)
+    cfg = flat_config(env="track", data=str(tmp_path / "demos"), init_run=str(tmp_path / "ens"), rounds=1, **TINY)
     with pytest.raises(IlkitError, match="an ensemble; DAgger starts from a single policy"):
         DaggerRun(cfg, tmp_path / "run").run()
 
@@ -476,8 +483,8 @@ def test_risk_none_leaves_the_gate_only_the_action_deviation(tmp_path):
     from ilkit.envs.registry import env_spec
 
     tiny = {**TINY, "env_kwargs": {}}
-    on = DaggerRun(DaggerConfig(env="fork", gate="auto", **tiny), tmp_path / "on")
-    off = DaggerRun(DaggerConfig(env="fork", gate="auto", risk="none", **tiny), tmp_path / "off")
+    on = DaggerRun(flat_config(env="fork", gate="auto", **tiny), tmp_path / "on")
+    off = DaggerRun(flat_config(env="fork", gate="auto", risk="none", **tiny), tmp_path / "off")
     assert on.risk is env_spec("fork").risk is not None
     assert off.risk is None
 
@@ -488,19 +495,19 @@ def test_gate_deviation_regret_reaches_the_rollout_gates_and_is_saved(tmp_path):
     tiny = {**TINY, "env_kwargs": {}, "eval_episodes": 1, "rollout_steps": 40}
     rows = {}
     for dev, tau in (("action", 0.3), ("regret", 1e6)):
-        cfg = DaggerConfig(env="lunarlander", policy="categorical", gate="auto", tau=tau, gate_deviation=dev, demos=1, rounds=1,
+        cfg = flat_config(env="lunarlander", policy="categorical", gate="auto", tau=tau, gate_deviation=dev, demos=1, rounds=1,
                            episodes_per_round=1, **tiny)
         run = DaggerRun(cfg, tmp_path / dev)
         assert (run.deviation is None) == (dev == "action")
         rows[dev] = run.run()
-        assert json.loads((tmp_path / dev / "dagger.json").read_text())["gate_deviation"] == dev
+        assert json.loads((tmp_path / dev / "dagger.json").read_text())["gate"]["deviation"] == dev
     assert rows["action"][-1]["correction_labels"] > 0
     assert rows["regret"][-1]["correction_labels"] == rows["regret"][-1]["expert_steps"] == 0 and rows["regret"][-1]["rollout_steps"] == 40
-    with pytest.raises(IlkitError, match="--gate-deviation 'score': use action or regret"):
-        DaggerConfig(env="lunarlander", gate="auto", gate_deviation="score")
+    with pytest.raises(IlkitError, match="gate.deviation 'score': use action or regret"):
+        flat_config(env="lunarlander", gate="auto", gate_deviation="score")
     for env, kw in (("track", TINY), ("lunarlander-continuous", tiny)):  # Box actions and no expert cost
         with pytest.raises(IlkitError, match="has no action_cost"):
-            DaggerRun(DaggerConfig(env=env, gate="auto", gate_deviation="regret", demos=1, **kw), tmp_path / "bad")
+            DaggerRun(flat_config(env=env, gate="auto", gate_deviation="regret", demos=1, **kw), tmp_path / "bad")
 
 
 def test_gate_window_reaches_the_rollout_gates_and_is_saved(tmp_path):
@@ -509,21 +516,21 @@ def test_gate_window_reaches_the_rollout_gates_and_is_saved(tmp_path):
     # count as agreeing), so its gate never takes over and the round adds no labels.
     rows = {}
     for window in (1, 10_000):
-        cfg = DaggerConfig(env="track", gate="auto", tau=0.01, gate_window=window, demos=1, rounds=1, episodes_per_round=2, **TINY)
+        cfg = flat_config(env="track", gate="auto", tau=0.01, gate_window=window, demos=1, rounds=1, episodes_per_round=2, **TINY)
         rows[window] = DaggerRun(cfg, tmp_path / f"w{window}").run()
-        assert json.loads((tmp_path / f"w{window}" / "dagger.json").read_text())["gate_window"] == window
+        assert json.loads((tmp_path / f"w{window}" / "dagger.json").read_text())["gate"]["window"] == window
     assert rows[1][-1]["correction_labels"] > 0 and rows[1][-1]["interventions"] >= 2
     assert rows[10_000][-1]["correction_labels"] == 0 and rows[10_000][-1]["interventions"] == 0
-    with pytest.raises(IlkitError, match="--gate-window must be >= 1"):
-        DaggerConfig(env="track", gate="auto", gate_window=0)
+    with pytest.raises(IlkitError, match="gate.recover_steps and gate.window must be >= 1"):
+        flat_config(env="track", gate="auto", gate_window=0)
     # the run builds its gate up front, so a bad hand-back fails before any demo is collected
-    with pytest.raises(IlkitError, match="recover_steps must be >= 1"):
-        DaggerRun(DaggerConfig(env="track", gate="auto", recover_steps=0, demos=1, rounds=1, **TINY), tmp_path / "bad")
+    with pytest.raises(IlkitError, match="recover_steps and gate.window must be >= 1"):
+        DaggerRun(flat_config(env="track", gate="auto", recover_steps=0, demos=1, rounds=1, **TINY), tmp_path / "bad")
     assert not (tmp_path / "bad" / "demos").exists()
 
 
 def test_a_run_another_process_is_writing_is_refused_in_one_line(tmp_path, lock_holder):
-    cfg = DaggerConfig(env="track", demos=2, rounds=1, episodes_per_round=1, **TINY)
+    cfg = flat_config(env="track", demos=2, rounds=1, episodes_per_round=1, **TINY)
     holder = lock_holder(tmp_path / "run")
     with pytest.raises(IlkitError, match=rf"DAgger run .*run is in use by another process \(pid {holder.pid}\)"):
         DaggerRun(cfg, tmp_path / "run").run()

@@ -1,41 +1,35 @@
-"""DAgger's settings: the flat, typed config saved as RUNDIR/dagger.json, and the checks of its options
-that ``ilkit dagger`` and ``ilkit bench dagger`` share."""
+"""DAgger's settings as one nested config, saved as RUNDIR/dagger.json and read from ``--config FILE``.
+
+    DaggerConfig                 env, rounds, per_round, beta, sampler, demos, ...
+      policy: PolicySpec         head, chunk, n_obs, obs_dims, hidden, depth, execute, head_kwargs
+      train:  TrainConfig        steps, batch_size, lr, ... (the seed is set per round from ``seed``)
+      gate:   GateConfig | None  HG-DAgger's supervisor; None: plain DAgger (the beta mixture)
+      query:  QueryConfig | None plain DAgger's query rule; None: label every visited state
+
+Each part validates its own fields once, in ``__post_init__``; ``DaggerConfig`` checks only how the parts
+fit together. ``LEGACY_KEYS`` maps the flat field names of older dagger.json files (and ``ilkit dagger``'s
+old flags) onto the nested keys.
+"""
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from ilkit.algos.dagger.queries import check_query
+from ilkit.algos.bc import TrainConfig
 from ilkit.algos.dagger.gates import DEVIATIONS
 from ilkit.data.samplers import make_sampler
 from ilkit.errors import IlkitError
+from ilkit.policies.config import PolicySpec
 
 RETRAIN_MODES = ("scratch", "finetune")
 RISK_MODES = ("env", "none")
+GATE_KINDS = ("auto", "human")
+QUERY_KINDS = ("disagreement", "novelty")
+DEFAULT_TAU = 0.3
 TRAIN_SEED_STRIDE = 1000
 """Training-seed offset between the policies of one round (``train_seeds`` > 1); rounds differ by 1."""
-
-
-def check_retrain(retrain: str, finetune_steps: int | None) -> None:
-    """One-line errors for ``--retrain`` and ``--finetune-steps`` (shared by ilkit dagger and bench dagger)."""
-    if retrain not in RETRAIN_MODES:
-        raise IlkitError(f"--retrain {retrain!r}: use {' or '.join(RETRAIN_MODES)}")
-    if finetune_steps is not None and (retrain != "finetune" or finetune_steps < 1):
-        raise IlkitError(f"--finetune-steps {finetune_steps}: needs --retrain finetune and a count >= 1")
-
-
-def check_risk(risk: str) -> None:
-    """One-line error for ``--risk`` (shared by ilkit dagger and bench dagger)."""
-    if risk not in RISK_MODES:
-        raise IlkitError(f"--risk {risk!r}: use {' or '.join(RISK_MODES)}")
-
-
-def check_sampler(spec: str) -> None:
-    """One-line error for a ``--sampler`` spec, before any work (shared by ilkit dagger and bench dagger)."""
-    make_sampler(spec, ["expert", "policy"])
 
 
 def beta_schedule(spec: str) -> Callable[[int], float]:
@@ -44,158 +38,211 @@ def beta_schedule(spec: str) -> Callable[[int], float]:
     try:
         v = float(arg)
     except ValueError:
-        raise IlkitError(f"--beta {spec!r}: use constant:B, linear:R0 or exponential:p") from None
+        raise IlkitError(f"beta {spec!r}: use constant:B, linear:R0 or exponential:p") from None
     if name == "constant" and 0.0 <= v <= 1.0:
         return lambda i: v
     if name == "linear" and v > 0:
         return lambda i: max(0.0, 1.0 - i / v)
     if name == "exponential" and 0.0 <= v <= 1.0:
         return lambda i: v ** i
-    raise IlkitError(f"--beta {spec!r}: constant:B and exponential:p need 0 <= B, p <= 1; linear:R0 needs R0 > 0")
+    raise IlkitError(f"beta {spec!r}: constant:B and exponential:p need 0 <= B, p <= 1; linear:R0 needs R0 > 0")
+
+
+@dataclass
+class GateConfig:
+    """HG-DAgger's gate: who drives each step of a learner rollout (``ilkit.algos.dagger.gates``)."""
+
+    kind: str = "auto"
+    """``auto``: a simulated supervisor (the expert watches and takes over); ``human``: a person's button."""
+    tau: float = DEFAULT_TAU
+    """Action deviation ``||a_learner - a_expert||`` (or regret, see ``deviation``) that makes the gate take
+    over; it also decides the hand-back and what counts as disagreement in the logs."""
+    recover_steps: int = 5
+    """Safe, agreeing steps before the gate hands control back to the learner."""
+    window: int = 1
+    """Steps over which the learner's deviation is averaged before it is compared with ``tau``."""
+    deviation: str = "action"
+    """``action``: ``||a_learner - a_expert||`` (discrete: 1 where the choices differ); ``regret``: what the
+    learner's proposal gives up by the expert's own measure (its ``action_scores`` or ``action_cost``)."""
+    novelty: float | None = None
+    """Take over where the state is farther than R from all the learner was trained on and all the expert
+    drove earlier in the round (ThriftyDAgger's novelty gate), instead of on deviation; None: on deviation."""
+    risk: str = "env"
+    """``env``: also take over when the expert's ``risk(obs)`` predicate fires; ``none``: never on risk."""
+    pre_steps: int = 5
+    """Learner steps before each take-over tagged ``pre_intervention`` in the rollouts."""
+    label_pre_steps: int = 0
+    """The expert also labels the last N learner steps before each take-over (source ``policy``, counted
+    as labels); 0: only the expert-driven segments, as HG-DAgger does."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in GATE_KINDS:
+            raise IlkitError(f"gate.kind {self.kind!r}: use {' or '.join(GATE_KINDS)} (no gate: plain DAgger)")
+        if not self.tau >= 0:
+            raise IlkitError(f"gate.tau must be >= 0, got {self.tau}")
+        if self.recover_steps < 1 or self.window < 1:
+            raise IlkitError(f"gate.recover_steps and gate.window must be >= 1, got {self.recover_steps} and {self.window}")
+        if self.deviation not in DEVIATIONS:
+            raise IlkitError(f"gate.deviation {self.deviation!r}: use {' or '.join(DEVIATIONS)}")
+        if self.novelty is not None and (not math.isfinite(self.novelty) or self.novelty < 0):
+            raise IlkitError(f"gate.novelty {self.novelty}: needs a radius >= 0")
+        if self.risk not in RISK_MODES:
+            raise IlkitError(f"gate.risk {self.risk!r}: use {' or '.join(RISK_MODES)}")
+        if self.pre_steps < 0 or self.label_pre_steps < 0:
+            raise IlkitError(f"gate.pre_steps and gate.label_pre_steps must be >= 0, got {self.pre_steps} and {self.label_pre_steps}")
+
+
+@dataclass
+class QueryConfig:
+    """Plain DAgger's query rule (``ilkit.algos.dagger.queries``): which visited states the expert labels."""
+
+    kind: str = "novelty"
+    """``disagreement``: where the previous round's ``train_seeds`` policies disagree by more than
+    ``threshold``; ``novelty``: where the state is farther than ``threshold`` from all the driving policy
+    was trained on or the round asked before."""
+    threshold: float = 0.5
+    """Q (disagreement) or R (novelty), >= 0."""
+
+    def __post_init__(self) -> None:
+        if self.kind == "ensemble":
+            import logging
+
+            logging.getLogger("ilkit").warning("query kind 'ensemble' is now 'disagreement' (the old name goes in the next release)")
+            self.kind = "disagreement"
+        if self.kind not in QUERY_KINDS:
+            raise IlkitError(f"query.kind {self.kind!r}: use {' or '.join(QUERY_KINDS)} (no query: label every visited state)")
+        if not (math.isfinite(self.threshold) and self.threshold >= 0):
+            raise IlkitError(f"query.threshold must be >= 0, got {self.threshold}")
+
+    @classmethod
+    def parse(cls, spec: str | None) -> "QueryConfig | None":
+        """``all`` or None -> None; ``novelty:R`` / ``disagreement:Q`` -> a QueryConfig; a one-line error otherwise."""
+        if spec is None or spec == "all":
+            return None
+        kind, _, arg = spec.partition(":")
+        try:
+            return cls(kind, float(arg))
+        except ValueError:
+            raise IlkitError(f"query {spec!r}: use all, disagreement:Q or novelty:R") from None
+
+
+def _dagger_train() -> TrainConfig:
+    return TrainConfig(steps=2000, progress=False)
 
 
 @dataclass
 class DaggerConfig:
-    """Everything a DAgger run needs; saved as RUNDIR/dagger.json."""
+    """Everything a DAgger or HG-DAgger run needs; saved as RUNDIR/dagger.json."""
 
-    env: str
-    policy: str = "mse"
-    """Head name (see ilkit.policies.HEADS)."""
+    env: str = "fork"
+    """ENV name (``ilkit.envs.registry``)."""
     expert: str = "scripted"
+    """Who labels."""
     rounds: int = 5
-    """DAgger rounds after round 0 (round 0 trains on the demonstrations)."""
+    """Rounds after round 0 (round 0 trains on the demonstrations)."""
     demos: int = 20
-    """Initial expert episodes to collect (ignored with ``data``)."""
+    """Initial expert episodes to collect (ignored with ``data`` or ``init_run``)."""
     data: str | None = None
-    """An existing demonstrations dataset to start from instead of collecting."""
+    """An existing demonstrations dataset of ``env`` to start from instead of collecting."""
     init_run: str | None = None
     """A trained run to use as the round-0 policy (its demos come from ``data`` or its training dataset)."""
-    episodes_per_round: int = 10
-    beta: str = "constant:0.0"
-    query: str = "all"
-    """Which visited states of a DAgger rollout the expert labels (``ilkit.algos.dagger.queries``): ``all``;
-    ``ensemble:Q``, only those where the previous round's ``train_seeds`` policies (deterministic) disagree by
-    more than Q (EnsembleDAgger-style queries; discrete actions: the fraction of them whose choice differs from
-    their vote); or ``novelty:R``, only those farther than R from every state the driving policy was trained on
-    or the round asked before (in that policy's normalized observation). Only queried states, and with a beta
-    mixture the steps where the expert acted, count as labels and are trained on; the expert still watches
-    every step for the logs."""
-    retrain: str = "scratch"
-    """scratch: a fresh policy per round; finetune: continue from the previous round's weights (its observation
-    normalizer refit to all the data so far, the first layer rescaled to match; actions keep round 0's scaling)."""
-    finetune_steps: int | None = None
-    """Training steps of each fine-tuned round (None: ``steps``); round 0 always trains ``steps``."""
+    per_round: int = 10
+    """Learner rollouts per round."""
+    beta: str = "constant:0"
+    """Plain DAgger: per-step probability that the expert's action is executed in round i:
+    ``constant:B``, ``linear:R0`` (1 - i/R0) or ``exponential:p`` (p^i)."""
     sampler: str = "uniform"
-    gate: str = "none"
-    """none: DAgger (beta mixture); auto: simulated supervisor; human: a teleop device."""
-    execute: str | None = None
-    """Executor spec for learner rollouts and evaluation (default: the policy's)."""
-    tau: float = 0.3
-    """Action deviation counted as disagreement, and the auto gate's take-over threshold."""
-    recover_steps: int = 5
-    """Auto gate: safe, agreeing steps before handing control back."""
-    gate_window: int = 1
-    """Auto gate: steps over which the learner's deviation is averaged before it is compared with ``tau``
-    (1: every step on its own; see ``ilkit.algos.dagger.gates.AutoGate``)."""
-    gate_deviation: str = "action"
-    """Auto gate: how a step's learner proposal is compared with the expert's. ``action``: ``||a_learner -
-    a_expert||`` (discrete: 1 when the choices differ); ``regret``: what the learner's proposal gives up by
-    the expert's own measure (discrete experts with ``action_scores``, e.g. lunarlander's heuristic: the
-    score gap; continuous ones with ``action_cost``, e.g. metaworld/reach-v3's: the cost gap), so ``tau``
-    is in the expert's units. The per-round ``disagreement`` is ``action``'s either way."""
-    gate_novelty: float | None = None
-    """Auto gate: take over where the state is new to the learner, farther than R from every state the driving
-    policy was trained on and every state the expert controlled earlier in the round (as ``--query
-    novelty:R`` measures it), instead of where it deviates by more than ``tau``, which then decides only
-    the hand-back (ThriftyDAgger's novelty gate). None: take over on deviation. The round's rollouts share
-    one cover, step by step as they run side by side; a run resumed mid-round starts its cover from the
-    committed rollouts' labels, so its remaining rollouts may take over where an unbroken run's would not."""
-    risk: str = "env"
-    """Auto gate: ``env`` also takes over when the env's risk predicate fires (fork, metaworld/reach-v3), ``none`` only on
-    action deviation."""
-    pre_steps: int = 5
-    """Learner steps before an intervention tagged ``pre_intervention``."""
-    label_pre_steps: int = 0
-    """Gated runs: the expert also labels the last N learner steps before each take-over (at most back to
-    the previous one's end), which are added as corrections of source ``policy`` and count as labels, as
-    plain DAgger's are; 0: only the expert-driven segments, as HG-DAgger does."""
+    """How batches mix demonstrations and corrections: ``uniform``, ``balanced:p``, ``iwr``, ``weights:...``."""
+    retrain: str = "scratch"
+    """``scratch``: a fresh policy per round; ``finetune``: continue from the previous round's weights."""
+    finetune_steps: int | None = None
+    """Training steps of each fine-tuned round (None: ``train.steps``); round 0 always trains ``train.steps``."""
     rollout_steps: int | None = None
-    """Cap on the steps of each learner rollout (None: the env's own limit); evaluation is never capped.
-    A rollout that has not ended by then is truncated, so a stalled learner costs at most this many labels."""
+    """Cap on the steps of each learner rollout (None: the env's limit); evaluation is never capped."""
     train_seeds: int = 1
-    """Policies trained per round on the same data, from seeds seed + round + 1000 j (j = 0..N-1); the round's
-    success_rate, mean_return and disagreement are their means (a figure less at the mercy of one seed).
-    Policy j = 0 drives the next round's rollouts and is the round's policy; the others are saved in
-    round_NNN/train_seed_J/. A fine-tuned policy j starts from round N-1's policy 0."""
-    steps: int = 2000
-    batch_size: int = 256
-    lr: float = 1e-3
-    hidden: int = 256
-    depth: int = 3
-    chunk: int = 1
-    n_obs: int = 1
-    obs_dims: list[int] | None = None
-    """Observation indices the policy reads (``ilkit train --obs-dims``); None reads all."""
+    """Policies trained per round on the same data, from seeds seed + round + 1000 j; the round's figures
+    are their means. Policy 0 drives the next round's rollouts; the others live in round_NNN/train_seed_J/."""
     eval_episodes: int = 50
     eval_seed: int = 1000
     seed: int = 0
     num_envs: int = 16
+    """Envs stepped together in rollouts and evaluation (in this process)."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Env options, as ``--env-kwargs`` (e.g. ``{"obs": "relative"}``)."""
+    policy: PolicySpec = field(default_factory=PolicySpec)
+    train: TrainConfig = field(default_factory=_dagger_train)
+    gate: GateConfig | None = None
+    """HG-DAgger's gate; None: plain DAgger."""
+    query: QueryConfig | None = None
+    """Plain DAgger's query rule; None: label every visited state."""
 
     def __post_init__(self) -> None:
         beta_schedule(self.beta)
-        check_sampler(self.sampler)
-        check_retrain(self.retrain, self.finetune_steps)
-        if self.gate not in ("none", "auto", "human"):
-            raise IlkitError(f"--gate {self.gate!r}: use none, auto or human")
-        check_risk(self.risk)
-        check_query(self.query, self.train_seeds, self.gate)
-        if self.rounds < 0 or self.episodes_per_round < 1 or self.eval_episodes < 1:
-            raise IlkitError("--rounds must be >= 0, --episodes-per-round and --eval-episodes >= 1")
-        if self.train_seeds < 1:
-            raise IlkitError(f"--train-seeds must be >= 1, got {self.train_seeds}")
-        if self.gate_deviation not in DEVIATIONS:
-            raise IlkitError(f"--gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
-        if self.gate_window < 1:
-            raise IlkitError(f"--gate-window must be >= 1, got {self.gate_window}")
-        if self.gate_novelty is not None and (self.gate != "auto" or not math.isfinite(self.gate_novelty) or self.gate_novelty < 0):
-            raise IlkitError(f"--gate-novelty {self.gate_novelty}: needs --gate auto and a radius >= 0")
+        make_sampler(self.sampler, ["expert", "policy"])
+        if self.retrain not in RETRAIN_MODES:
+            raise IlkitError(f"retrain {self.retrain!r}: use {' or '.join(RETRAIN_MODES)}")
+        if self.finetune_steps is not None and (self.retrain != "finetune" or self.finetune_steps < 1):
+            raise IlkitError(f"finetune_steps {self.finetune_steps}: needs retrain finetune and a count >= 1")
+        if self.rounds < 0 or self.per_round < 1 or self.eval_episodes < 1:
+            raise IlkitError("rounds must be >= 0, per_round and eval_episodes >= 1")
+        if self.train_seeds < 1 or self.num_envs < 1:
+            raise IlkitError(f"train_seeds and num_envs must be >= 1, got {self.train_seeds} and {self.num_envs}")
         if self.rollout_steps is not None and self.rollout_steps < 1:
-            raise IlkitError(f"--rollout-steps must be >= 1, got {self.rollout_steps}")
+            raise IlkitError(f"rollout_steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:
-            raise IlkitError("--demos must be >= 1 (or give --data DIR)")
+            raise IlkitError("demos must be >= 1 (or give data DIR)")
+        if self.query is not None and self.gate is not None:
+            raise IlkitError("query needs plain DAgger (no gate): a gated run's labels are its interventions")
+        if self.query is not None and self.query.kind == "disagreement" and self.train_seeds < 2:
+            raise IlkitError("query disagreement needs train_seeds >= 2 (the policies that disagree)")
 
-    @classmethod
-    def from_json(cls, text: str, where: str = "dagger.json") -> "DaggerConfig":
-        """A config saved by ``DaggerRun.run`` (``asdict`` as JSON); a one-line error naming the field otherwise."""
-        try:
-            saved = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise IlkitError(f"{where} is not valid JSON ({e})") from None
-        if not isinstance(saved, dict):
-            raise IlkitError(f"{where} must hold a JSON object, got {type(saved).__name__}")
-        unknown = sorted(set(saved) - {f.name for f in fields(cls)})
-        if unknown:
-            raise IlkitError(f"{where} has unknown fields {', '.join(unknown)}")
-        for f in fields(cls):
-            if f.name in saved and not _json_fits(saved[f.name], str(f.type)):
-                raise IlkitError(f"{where} field {f.name} = {saved[f.name]!r} is not of type {f.type}")
-        try:
-            return cls(**saved)
-        except (TypeError, ValueError) as e:
-            raise IlkitError(f"{where} is malformed ({e})") from None
+    @property
+    def tau(self) -> float:
+        """The action deviation the round logs count as disagreement: the gate's ``tau``, or 0.3 without a gate."""
+        return self.gate.tau if self.gate is not None else DEFAULT_TAU
 
 
-_JSON_TYPES: dict[str, tuple[type, ...]] = {"int": (int,), "float": (int, float), "str": (str,), "bool": (bool,),
-                                           "dict[str, Any]": (dict,), "list[int]": (list,)}
+LEGACY_KEYS: dict[str, str] = {
+    "policy": "policy.head", "chunk": "policy.chunk", "n_obs": "policy.n_obs", "obs_dims": "policy.obs_dims",
+    "hidden": "policy.hidden", "depth": "policy.depth", "execute": "policy.execute",
+    "steps": "train.steps", "batch_size": "train.batch_size", "lr": "train.lr",
+    "episodes_per_round": "per_round", "gate": "gate.kind", "tau": "gate.tau", "recover_steps": "gate.recover_steps",
+    "gate_window": "gate.window", "gate_deviation": "gate.deviation", "gate_novelty": "gate.novelty", "risk": "gate.risk",
+    "pre_steps": "gate.pre_steps", "label_pre_steps": "gate.label_pre_steps", "query": "query",
+}
+"""Flat DaggerConfig field (an older dagger.json, and ``ilkit dagger``'s old flag) -> its nested key."""
+
+GATE_ONLY = ("tau", "recover_steps", "gate_window", "gate_deviation", "gate_novelty", "risk", "pre_steps", "label_pre_steps")
 
 
-def _json_fits(value: Any, annotation: str) -> bool:
-    """Whether a dagger.json value fits a DaggerConfig field's annotation (``int``, ``str | None``, ...)."""
-    base, _, rest = annotation.partition(" | ")
-    if rest == "None" and value is None:
-        return True
-    kinds = _JSON_TYPES.get(base, (object,))
-    if bool not in kinds and isinstance(value, bool):
-        return False
-    return isinstance(value, kinds) and (base != "list[int]" or all(isinstance(v, int) and not isinstance(v, bool) for v in value))
+def from_legacy(flat: dict[str, Any], strict: bool = False) -> dict[str, Any]:
+    """A flat dagger.json (older ilkit) as the nested mapping ``DaggerConfig`` reads; nested ones pass through.
+    An older file holds every gate field even without a gate, so they are dropped then; ``strict`` (old
+    flags given by a person) makes a gate field without ``gate`` a one-line error instead."""
+    parts = ("policy", "gate", "query")  # names both layouts use: flat ones hold strings, nested ones mappings
+    if not any(k in flat for k in LEGACY_KEYS if k not in parts) and not any(isinstance(flat.get(k), str) for k in parts):
+        return flat
+    from ilkit.config import set_path
+
+    out: dict[str, Any] = {}
+    gated = flat.get("gate", "none") != "none"
+    stray = [k for k in GATE_ONLY if k in flat] if strict and not gated else []
+    if stray:
+        raise IlkitError(f"{stray[0]} is a gate setting: it needs gate auto or human (HG-DAgger)")
+    for k, v in flat.items():
+        if k == "gate":
+            if gated:
+                set_path(out, "gate.kind", v)
+        elif k == "query":
+            q = QueryConfig.parse(v) if isinstance(v, str) else v
+            out["query"] = None if q is None else {"kind": q.kind, "threshold": q.threshold}
+        elif k in GATE_ONLY:
+            if gated:
+                set_path(out, LEGACY_KEYS[k], v)
+        elif k == "execute" and v is None:
+            continue
+        elif k in LEGACY_KEYS:
+            set_path(out, LEGACY_KEYS[k], v)
+        else:
+            out[k] = v
+    return out

@@ -24,7 +24,7 @@ skipped, and corrections that no committed rollout lists are ignored, so no epis
 from __future__ import annotations
 
 import csv
-from dataclasses import asdict
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -32,26 +32,26 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ilkit.algos.bc import TrainConfig, check_settings, fit_normalizer, policy_config_for, train
+from ilkit.algos.bc import check_settings, fit_policy
 from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
-from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule  # re-exported: the run's API
-from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover, check_query
+from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, from_legacy  # noqa: F401 (re-exported)
+from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover
 from ilkit.algos.dagger.gates import AutoGate, action_deviations, make_gate, regret_deviation
-from ilkit.collect.recorder import collect, dataset_info_for
+from ilkit.collect.recorder import dataset_info_for, ensure_demos
 from ilkit.data.dataset import Dataset, StepArrays
-from ilkit.data.jsonl import append_jsonl, read_jsonl, write_json
+from ilkit.config import from_dict, save
+from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl
 from ilkit.data.lock import holding
-from ilkit.data.schema import ACTION, OBS, DatasetInfo
+from ilkit.data.schema import ACTION, OBS
 from ilkit.data.samplers import make_sampler
-from ilkit.data.windows import Windows
 from ilkit.envs.registry import env_spec, make_env, make_expert
 from ilkit.errors import IlkitError
 from ilkit.algos.dagger.agents import GatedAgent, MixtureAgent
 from ilkit.rollout.runner import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
 from ilkit.policies.checkpoint import load_policy, save_policy
 from ilkit.policies.ensemble import Ensemble
-from ilkit.policies.policy import Policy, build_policy
-from ilkit.policies.renormalize import refit_observation_normalizer
+from ilkit.policies.config import PolicyConfig
+from ilkit.policies.policy import Policy
 
 
 # ---- the run -------------------------------------------------------------------------------------------
@@ -60,17 +60,17 @@ class DaggerRun:
 
     def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None) -> None:
         self.cfg, self.root = config, Path(root)
-        self.query = check_query(config.query, config.train_seeds, config.gate)  # None: label every visited state
         self.on_rollout = on_rollout  # test hook: called after each committed rollout
+        gate = config.gate
         spec = env_spec(config.env)
-        self.risk = spec.risk if config.risk == "env" else None
+        self.risk = spec.risk if gate is not None and gate.risk == "env" else None
         probe = make_env(config.env, **config.env_kwargs)
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
         expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
         self.interface = getattr(expert, "interface", "scripted")
-        self.deviation = regret_deviation(expert, self.discrete) if config.gate_deviation == "regret" else None
+        self.deviation = regret_deviation(expert, self.discrete) if gate is not None and gate.deviation == "regret" else None
         self.cover: NoveltyCover | None = None  # with gate_novelty: the round's known states, shared by its gates
-        if config.gate != "none":  # a human gate or a bad gate setting fails here, before any work, in one line
+        if gate is not None:  # a human gate or a bad gate setting fails here, before any work, in one line
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
         probe.close()
@@ -79,15 +79,10 @@ class DaggerRun:
     def _check_inputs(self) -> None:
         """One-line errors, before anything is written, for settings that would otherwise fail mid-run."""
         cfg = self.cfg
-        check_settings(cfg.policy, discrete=self.discrete, execute=cfg.execute, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
-                       depth=cfg.depth)
-        policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, obs_dims=cfg.obs_dims)  # obs_dims vs the env
-        TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr)
-        if cfg.finetune_steps is not None:
-            TrainConfig(steps=cfg.finetune_steps, batch_size=cfg.batch_size, lr=cfg.lr)
-        if not cfg.tau >= 0 or cfg.pre_steps < 0 or cfg.label_pre_steps < 0:
-            raise IlkitError(f"--tau must be >= 0, --pre-steps and --label-pre-steps >= 0, got {cfg.tau}, {cfg.pre_steps} "
-                             f"and {cfg.label_pre_steps}")
+        p = cfg.policy
+        check_settings(p.head, discrete=self.discrete, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden,
+                       depth=p.depth, head_kwargs=p.head_kwargs)
+        PolicyConfig.for_data(p, self.info.obs.shape, self.info.action.size, self.info.action.choices)  # obs_dims vs the env
         if cfg.data is not None:  # the demos must be of this env, with its observations and actions
             ds = Dataset(cfg.data)
             if ds.info.env_id != cfg.env or ds.info.features[OBS] != self.info.obs or ds.info.features[ACTION] != self.info.action:
@@ -97,8 +92,8 @@ class DaggerRun:
         if cfg.init_run is not None:
             from ilkit.policies.checkpoint import read_config
 
-            if self.query is not None and self.query[0] == "ensemble":
-                raise IlkitError(f"--query {cfg.query}: round 1 asks round 0's trained policies, and --init gives one untrained-here policy")
+            if cfg.query is not None and cfg.query.kind == "disagreement":
+                raise IlkitError("query disagreement: round 1 asks round 0's trained policies, and --init gives one untrained-here policy")
 
             if "ensemble" in read_config(cfg.init_run):
                 raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
@@ -109,13 +104,10 @@ class DaggerRun:
         path = Path(root) / "dagger.json"
         if not path.is_file():
             raise IlkitError(f"--resume {root}: no dagger.json there (not a DAgger run directory)")
-        try:
-            text = path.read_text()
-        except UnicodeDecodeError:
-            raise IlkitError(f"--resume {root}: dagger.json is not UTF-8 text") from None
-        cfg = DaggerConfig.from_json(text, where=f"--resume {root}: dagger.json")
+        cfg = from_dict(DaggerConfig, from_legacy(read_json_object(path, f"--resume {root}: dagger.json")),
+                        f"--resume {root}: dagger.json")
         if rounds is not None:
-            cfg.rounds = rounds
+            cfg = replace(cfg, rounds=rounds)
         return cls(cfg, root, **kw)
 
     # ---- bookkeeping ----
@@ -145,13 +137,9 @@ class DaggerRun:
             if path is None:
                 raise IlkitError(f"--init {self.cfg.init_run}: no training dataset recorded; pass --data DIR")
             return Dataset(path)
-        root = self.root / "demos"
-        have = len(Dataset(root)) if (root / "meta" / "info.json").is_file() else 0
-        if have < self.cfg.demos:  # a kill during collection: add only what is missing, on new seeds
-            start = self.cfg.seed if have == 0 else max(m.seed or 0 for m in Dataset(root).episodes) + 1
-            collect(self.cfg.env, root, self.cfg.demos - have, seed=start, expert=self.cfg.expert,
-                    env_kwargs=self.cfg.env_kwargs, num_envs=self.cfg.num_envs)
-        return Dataset(root)
+        cfg = self.cfg  # a kill during collection: only what is missing is collected, on new seeds
+        return ensure_demos(cfg.env, self.root / "demos", cfg.demos, seed=cfg.seed, env_kwargs=cfg.env_kwargs,
+                            expert=cfg.expert, num_envs=cfg.num_envs)
 
     def committed(self, roll: Dataset, upto_round: int) -> list[dict[str, Any]]:
         """Tags of committed rollouts with round <= ``upto_round`` (the last one per (round, seed))."""
@@ -172,29 +160,20 @@ class DaggerRun:
         """Trains round ``round_index``'s policy ``member`` (0: the one that drives rollouts; see ``train_seeds``)."""
         cfg = self.cfg
         finetune = prev is not None and cfg.retrain == "finetune"
-        n_steps = cfg.finetune_steps if finetune and cfg.finetune_steps is not None else cfg.steps
+        n_steps = cfg.finetune_steps if finetune and cfg.finetune_steps is not None else cfg.train.steps
         seed = cfg.seed + round_index + TRAIN_SEED_STRIDE * member
-        tcfg = TrainConfig(steps=n_steps, batch_size=cfg.batch_size, lr=cfg.lr, seed=seed, progress=False)
-        torch.manual_seed(seed)
-        if finetune:
-            # the same function, read through statistics of all the data so far (member 0 owns ``prev``;
-            # the others start from a fresh copy of it)
-            policy = prev if member == 0 else load_policy(self.root / f"round_{round_index - 1:03d}")
-            refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
-        else:
-            pcfg = policy_config_for(_Schema(self.info), cfg.policy, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden,
-                                     depth=cfg.depth, obs_dims=cfg.obs_dims, **({"execute": cfg.execute} if cfg.execute else {}))
-            policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
-            policy.fit_data(torch.from_numpy(steps.action))
+        init = None
+        if finetune:  # member 0 owns ``prev``; the others start from a fresh copy of it
+            init = prev if member == 0 else load_policy(self.root / f"round_{round_index - 1:03d}")
         sources = np.array([m.source for m in steps.metas])[steps.episode]
-        windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
         out = self.root / f"round_{round_index:03d}"
         if member:
             out = out / f"train_seed_{member}"
         extra = {"dataset": {"path": str(self.root), "env_id": cfg.env, "env_kwargs": cfg.env_kwargs, "episodes": len(steps.metas),
                              "steps": int(len(steps.action))},
                  "dagger": {"round": round_index, "sampler": cfg.sampler, "train_seed": seed}}
-        train(policy, windows, tcfg, out, sampler=make_sampler(cfg.sampler, sources), extra=extra)
+        policy, _ = fit_policy(steps, self.info, cfg.policy, replace(cfg.train, steps=n_steps, seed=seed, progress=False), out,
+                               init=init, sampler=make_sampler(cfg.sampler, sources), extra=extra)
         if member == 0:
             save_policy(policy, self.root, extra=extra)
         return policy
@@ -202,21 +181,23 @@ class DaggerRun:
     def rollout_plan(self, r: int) -> tuple[float | None, list[int]]:
         """Round ``r``'s (r >= 1) beta (None: gated, the learner drives and the gate decides) and rollout env seeds."""
         cfg = self.cfg
-        beta = None if cfg.gate != "none" else beta_schedule(cfg.beta)(r)
-        return beta, [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.episodes_per_round)]
+        beta = None if cfg.gate is not None else beta_schedule(cfg.beta)(r)
+        return beta, [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.per_round)]
 
     def new_gate(self) -> AutoGate:
         """A fresh gate of this run's settings (one per rollout env)."""
         cfg = self.cfg
-        return make_gate(cfg.gate, tau=cfg.tau, risk=self.risk, recover_steps=cfg.recover_steps, discrete=self.discrete,
-                         window=cfg.gate_window, deviation=self.deviation, novelty=self.cover)
+        gate = cfg.gate
+        assert gate is not None
+        return make_gate(gate.kind, tau=gate.tau, risk=self.risk, recover_steps=gate.recover_steps, discrete=self.discrete,
+                         window=gate.window, deviation=self.deviation, novelty=self.cover)
 
     def asker(self, round_index: int, known: StepArrays) -> Asker | None:
         """Round ``round_index + 1``'s query rule (None: label every visited state), built on round
         ``round_index``'s policies; ``known`` is what they were trained on (``novelty``'s starting cover)."""
-        if self.query is None:
+        if self.cfg.query is None:
             return None
-        kind, value = self.query
+        kind, value = self.cfg.query.kind, self.cfg.query.threshold
         base = self.root / f"round_{round_index:03d}"
         if kind == "novelty":
             driver = load_policy(base)
@@ -231,7 +212,7 @@ class DaggerRun:
         cfg = self.cfg
 
         def make_agent(envs: list[gym.Env]) -> Any:
-            learner = PolicyAgent(policy, len(envs), execute=cfg.execute, seed=cfg.seed)
+            learner = PolicyAgent(policy, len(envs), execute=cfg.policy.execute, seed=cfg.seed)
             expert = ExpertAgent([make_expert(cfg.env, e, cfg.expert) for e in envs], envs[0].action_space)
             if beta is None:
                 return GatedAgent(learner, expert, self.new_gate)
@@ -264,10 +245,13 @@ class DaggerRun:
         self.root.mkdir(parents=True, exist_ok=True)
         saved = self.root / "dagger.json"
         if not saved.is_file():
-            write_json(saved, asdict(cfg))
+            save(cfg, saved)
         demos = self.demos()
         corr, roll = buffers(self.root, self.info)
         rows = self.finished_rounds()
+        gate = cfg.gate
+        novelty = None if gate is None else gate.novelty
+        pre_steps, label_pre_steps = (0, 0) if gate is None else (gate.pre_steps, gate.label_pre_steps)
         for r in range(len(rows), cfg.rounds + 1):
             prev = load_policy(self.root / f"round_{r - 1:03d}") if r > 0 else None
             round_stats: list[dict[str, Any]] = []
@@ -287,14 +271,14 @@ class DaggerRun:
                 round_stats = [done[s] for s in seeds if s in done]
                 todo = [s for s in seeds if s not in done]
 
-                known = self.training_steps(demos, corr, roll, r) if todo and (self.query or cfg.gate_novelty is not None) else None
+                known = self.training_steps(demos, corr, roll, r) if todo and (cfg.query is not None or novelty is not None) else None
                 asker = self.asker(r - 1, known) if known is not None else None
-                if known is not None and cfg.gate_novelty is not None:  # what round r - 1's driver knows, then this round's labels
-                    self.cover = NoveltyCover(prev, known.obs, cfg.gate_novelty, "--gate-novelty")
+                if known is not None and novelty is not None:  # what round r - 1's driver knows, then this round's labels
+                    self.cover = NoveltyCover(prev, known.obs, novelty, "gate.novelty")
 
                 def on_episode(res: EpisodeResult) -> None:
-                    st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=cfg.pre_steps,
-                                        label_pre_steps=cfg.label_pre_steps, interface=self.interface, tau=cfg.tau, discrete=self.discrete,
+                    st = record_rollout(res, corr, roll, round_index=r, gated=beta is None, pre_steps=pre_steps,
+                                        label_pre_steps=label_pre_steps, interface=self.interface, tau=cfg.tau, discrete=self.discrete,
                                         label_mask=None if asker is None else asker(res.obs))
                     round_stats.append(st)
                     if self.on_rollout is not None:
@@ -310,12 +294,12 @@ class DaggerRun:
                 ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j)) for j in range(1, cfg.train_seeds)])
             corrections = sum(t["labels"] for t in self.committed(roll, r))
             steps_r = sum(t["steps"] for t in round_stats)
-            row = {"round": r, "beta": beta, "gate": cfg.gate, "sampler": cfg.sampler,
+            row = {"round": r, "beta": beta, "gate": "none" if cfg.gate is None else cfg.gate.kind, "sampler": cfg.sampler,
                    "demo_labels": demos.num_steps, "correction_labels": corrections, "expert_labels": demos.num_steps + corrections,
                    **ev, "rollout_steps": steps_r,
                    "rollout_disagreement": (sum(t["disagree_steps"] for t in round_stats) / steps_r) if steps_r else None,
                    "expert_steps": sum(t["expert_steps"] for t in round_stats),
-                   "interventions": sum(len(t["intervention_segments"]) for t in round_stats) if cfg.gate != "none" else None}
+                   "interventions": sum(len(t["intervention_segments"]) for t in round_stats) if cfg.gate is not None else None}
             self._commit_round(row)
             rows.append(row)
             if progress is not None:
@@ -327,13 +311,6 @@ def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:
     """The mean of several policies' ``evaluate`` figures, with each one's success rate and return kept."""
     out: dict[str, Any] = {k: float(np.mean([e[k] for e in evs])) for k in evs[0]}
     return {**out, "success_rates": [e["success_rate"] for e in evs], "mean_returns": [e["mean_return"] for e in evs]}
-
-
-class _Schema:
-    """Duck-types the part of Dataset that ``policy_config_for`` reads (its ``info``)."""
-
-    def __init__(self, info: DatasetInfo) -> None:
-        self.info = info
 
 
 def plot_rounds(rows: list[dict[str, Any]], path: Path) -> Path:
