@@ -1,16 +1,27 @@
-"""Built-in envs, adapters to external ones, and their experts."""
+"""Built-in envs, adapters to external ones, and their experts.
+
+Importing this package registers the built-in Gymnasium ids (``register_envs``); optional packages
+(Meta-World, gym-pusht, Box2D) load only when their env is made.
+"""
 
 import gymnasium as gym
 
 from ilkit.envs.fork import MAX_STEPS as _FORK_STEPS
 
-for _id, _entry in (("ilkit/Fork-v0", "ilkit.envs.fork:ForkEnv"), ("ilkit/ForkDiscrete-v0", "ilkit.envs.fork:ForkDiscreteEnv")):
-    if _id not in gym.registry:
-        gym.register(id=_id, entry_point=_entry, max_episode_steps=_FORK_STEPS)
+BUILTIN_IDS = ("ilkit/Fork-v0", "ilkit/ForkDiscrete-v0", "ilkit/Track-v0")
 
-if "ilkit/Track-v0" not in gym.registry:
-    gym.register(id="ilkit/Track-v0", entry_point="ilkit.envs.track:TrackEnv")  # horizon is an env option
+
+def register_envs() -> None:
+    """Registers ``BUILTIN_IDS`` with Gymnasium; ids already registered are left as they are (idempotent)."""
+    for gym_id, entry, steps in (("ilkit/Fork-v0", "ilkit.envs.fork:ForkEnv", _FORK_STEPS),
+                                 ("ilkit/ForkDiscrete-v0", "ilkit.envs.fork:ForkDiscreteEnv", _FORK_STEPS),
+                                 ("ilkit/Track-v0", "ilkit.envs.track:TrackEnv", None)):  # track's horizon is an env option
+        if gym_id not in gym.registry:
+            gym.register(id=gym_id, entry_point=entry, max_episode_steps=steps)
+
+
+register_envs()
 
 from ilkit.envs.registry import ENVS, PREFIXES, EnvSpec, env_spec, make_env, make_expert  # noqa: E402
 
-__all__ = ["ENVS", "PREFIXES", "EnvSpec", "env_spec", "make_env", "make_expert"]
+__all__ = ["BUILTIN_IDS", "ENVS", "PREFIXES", "EnvSpec", "env_spec", "make_env", "make_expert", "register_envs"]
