@@ -78,7 +78,9 @@ def reach_obs(hand, prev, goal) -> np.ndarray:
 
 
 def test_reach_risk_fires_on_a_stop_or_a_retreat_short_of_the_goal_only():
-    from ilkit.envs.metaworld import reach_risk
+    from ilkit.envs.metaworld import ReachExpert
+
+    reach_risk = ReachExpert.risk
 
     goal = np.array([0.0, 0.8, 0.2])
     short = goal + [0.0, 0.0, 0.02]  # the hand 2 cm above the goal: fingertips 2.5 cm below it, inside
@@ -93,11 +95,19 @@ def test_reach_risk_fires_on_a_stop_or_a_retreat_short_of_the_goal_only():
 
 
 def test_reach_risk_never_fires_on_the_expert_and_only_reach_has_one(reach):
-    from ilkit.envs.metaworld import reach_risk
+    from ilkit.algos.dagger.gates import expert_risk
+    from ilkit.envs.metaworld import MetaWorldExpert, ReachExpert
     from ilkit.envs.registry import env_spec
 
+    reach_risk = ReachExpert.risk
     assert env_spec("metaworld/reach-v3").risk is reach_risk and env_spec("metaworld/push-v3").risk is None
     expert = make_expert("metaworld/reach-v3", reach)
+    assert isinstance(expert, ReachExpert) and expert_risk(expert) is reach_risk
+    push = make_env("metaworld/push-v3")
+    assert type(make_expert("metaworld/push-v3", push)) is MetaWorldExpert and env_spec("metaworld/push-v3").expert is MetaWorldExpert
+    with pytest.raises(IlkitError, match="ReachExpert supervises metaworld/reach-v3, not metaworld/push-v3"):
+        ReachExpert(push)
+    push.close()
     for seed in (0, 1, 1000):
         obs, _ = reach.reset(seed=seed)
         fired = [reach_risk(obs)]
@@ -115,7 +125,9 @@ def test_reach_risk_never_fires_on_the_expert_and_only_reach_has_one(reach):
 
 def test_reach_action_cost_is_the_distance_left_to_the_goal_in_full_steps(reach):
     from ilkit.algos.dagger.gates import regret_deviation
-    from ilkit.envs.metaworld import reach_action_cost
+    from ilkit.envs.metaworld import ReachExpert
+
+    reach_action_cost = ReachExpert.action_cost
 
     goal = np.array([0.0, 0.8, 0.2])
     far = reach_obs(goal - [0.0, 0.1, 0.0], goal - [0.0, 0.1, 0.0], goal)  # 10 cm short along y: 10 full steps

@@ -3,6 +3,19 @@
 An expert is asked for an action at the state in front of it. Collection records its actions, DAgger
 asks it to relabel the learner's states, and a gate decides when it takes over. The interface is the
 same in all three, so a human device can stand wherever a script does.
+
+What a simulated supervisor knows about its task lives on its expert too, as optional methods that
+HG-DAgger's auto gate looks up (``getattr(expert, "risk", None)``); an expert without them is still an
+expert, and the gate says in one line which one a setting needs:
+
+- ``risk(obs) -> bool``: the state is risky, the supervisor takes over (fork, Meta-World reach).
+- ``action_cost(obs, action) -> float``: a continuous expert's one-step cost of executing ``action``
+  (Meta-World reach), for ``--gate-deviation regret``.
+- ``action_scores(obs) -> (n,)``: a discrete expert's preference per choice, its action the argmax
+  (LunarLander), for ``--gate-deviation regret``.
+
+Each depends on the observation alone (one expert answers for every rollout env's gate), so a script
+defines them as static methods: ``ExpertClass.risk`` is then the same function the registry reports.
 """
 
 from __future__ import annotations
@@ -10,6 +23,8 @@ from __future__ import annotations
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from ilkit.envs.fork import CAR_RADIUS, OBSTACLE_RADIUS, ROAD_HALF_WIDTH
 
 
 @runtime_checkable
@@ -82,6 +97,14 @@ class ForkExpert:
         target = (ox + self.side * self.clearance) * swing
         heading_wanted = np.clip(3.0 * (target - x), -self.MAX_HEADING, self.MAX_HEADING)
         return float(np.clip(4.0 * (heading_wanted - heading), -1.0, 1.0))
+
+    @staticmethod
+    def risk(obs: Any, obstacle_margin: float = 0.2, edge_margin: float = 0.3) -> bool:
+        """True when the car is within ``obstacle_margin`` of touching the obstacle or ``edge_margin`` of the road edge."""
+        x, _, _, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
+        near_obstacle = np.hypot(dx, dy) < OBSTACLE_RADIUS + CAR_RADIUS + obstacle_margin
+        near_edge = abs(x) > ROAD_HALF_WIDTH - CAR_RADIUS - edge_margin
+        return bool(near_obstacle or near_edge)
 
     def act(self, obs: np.ndarray) -> Any:
         steer = float(np.clip(self.steering(obs) + self.noise * self._rng.standard_normal(), -1.0, 1.0))

@@ -141,14 +141,6 @@ class ForkEnv(gym.Env):
         return np.array(self._trail)
 
 
-def fork_risk(obs: Any, obstacle_margin: float = 0.2, edge_margin: float = 0.3) -> bool:
-    """True when the car is within ``obstacle_margin`` of touching the obstacle or ``edge_margin`` of the road edge."""
-    x, _, _, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
-    near_obstacle = np.hypot(dx, dy) < OBSTACLE_RADIUS + CAR_RADIUS + obstacle_margin
-    near_edge = abs(x) > ROAD_HALF_WIDTH - CAR_RADIUS - edge_margin
-    return bool(near_obstacle or near_edge)
-
-
 class ForkDiscreteEnv(ForkEnv):
     """Fork with steering in ``n_bins`` evenly spaced values from -1 to 1 (``Discrete(n_bins)``)."""
 

@@ -21,14 +21,14 @@ and the object's orientation (``ilkit train --obs-dims 3,7:11,39:48``): no absol
 learns at 10 goals carries to the next. Every scripted expert of the default tasks acts on offsets
 only (object - hand, goal - hand), so nothing it needs is hidden.
 
-``reach-v3`` has a risk predicate for HG-DAgger's auto gate (``reach_risk``): the hand has stopped, or
-moves away from the goal, before the fingertips are there. Reach measures success at the fingertips'
+``reach-v3``'s expert (``ReachExpert``) is also a supervisor: its ``risk`` predicate, for HG-DAgger's auto
+gate, fires when the hand has stopped, or moves away from the goal, before the fingertips are there. Reach measures success at the fingertips'
 centre, 4.5 cm below the hand the observation reports, and the scripted expert steers the hand onto
 the goal; so the fingertips end 4.5 cm from it, inside the 5 cm radius by 5 mm. A learner whose hand
 stops 1-3 cm short of the goal therefore fails, while its actions stay within a few hundredths of
-the expert's (too close for an action-deviation gate to tell from noise). Its expert also costs an
-action (``reach_action_cost``, for ``--gate-deviation regret``): the hand's distance to the goal after
-the move.
+the expert's (too close for an action-deviation gate to tell from noise). It also costs an action
+(``ReachExpert.action_cost``, for ``--gate-deviation regret``): the hand's distance to the goal after the
+move.
 """
 
 from __future__ import annotations
@@ -57,55 +57,17 @@ TCP_OFFSET = np.array([0.0, 0.0, -0.045])
 REACH_RADIUS = 0.05
 """Meta-World reach-v3's success radius around the goal."""
 STALL_SPEED = 5e-4
-"""Hand travel per step (m) under which ``reach_risk`` calls the hand stopped. The expert's slowest steps are its
+"""Hand travel per step (m) under which ``ReachExpert.risk`` calls the hand stopped. The expert's slowest steps are its
 first, from rest (about 7e-4 at seed 0), and its last before success (6.3e-4 at the least on seeds 1000-1039).
-Over seeds 0-99 and 1000-1039 (6,660 expert steps) ``reach_risk`` never fires."""
+Over seeds 0-99 and 1000-1039 (6,660 expert steps) ``ReachExpert.risk`` never fires."""
+ACTION_SCALE = 0.01
+"""Meta-World's mocap travel (m) per unit of a position action (``SawyerXYZEnv.action_scale``)."""
 
 
 def relative_features(obs: np.ndarray) -> np.ndarray:
     """goal - hand, object - hand, goal - object (each xyz) of Meta-World observations ``(..., 39)``."""
     hand, obj, goal = obs[..., HAND], obs[..., OBJECT], obs[..., GOAL]
     return np.concatenate([goal - hand, obj - hand, goal - obj], axis=-1)
-
-
-def reach_risk(obs: Any) -> bool:
-    """reach-v3's supervisor: True when the hand stopped (or moves away from the goal) short of success.
-
-    Reads hand, previous hand and goal from the first 39 dimensions. The first frame after a reset (hand
-    equal to its previous copy) is not a stop; neither is a hand whose fingertips are within the radius.
-    """
-    o = np.asarray(obs, dtype=np.float64).reshape(-1)
-    hand, prev, goal = o[HAND], o[PREV_HAND], o[GOAL]
-    if np.array_equal(hand, prev) or np.linalg.norm(hand + TCP_OFFSET - goal) <= REACH_RADIUS:
-        return False
-    v = hand - prev
-    return bool(np.linalg.norm(v) < STALL_SPEED or float(v @ (goal - hand)) < 0.0)
-
-
-RISKS = {"reach-v3": reach_risk}
-"""Tasks with a risk predicate for HG-DAgger's auto gate."""
-
-ACTION_SCALE = 0.01
-"""Meta-World's mocap travel (m) per unit of a position action (``SawyerXYZEnv.action_scale``)."""
-
-
-def reach_action_cost(obs: Any, action: Any) -> float:
-    """reach-v3's expert's one-step cost of ``action`` at ``obs``: the hand's distance to the goal after the
-    commanded move, in full steps (``ACTION_SCALE``), the move clipped to the action space as the env does.
-
-    The scripted expert steers the hand straight at the goal, so the gap between two actions' costs is the
-    progress one gives up against the other (``--gate-deviation regret``): a learner's proposal that is off
-    by 0.2 sideways while the hand is 10 cm away gives up about 0.002 of a step, one that turns back gives
-    up to 2. It is at most the actions' distance (triangle inequality), so at equal ``tau`` the regret gate
-    takes over on a subset of the action gate's steps.
-    """
-    o = np.asarray(obs, dtype=np.float64).reshape(-1)
-    move = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:3], -1.0, 1.0) * ACTION_SCALE
-    return float(np.linalg.norm(o[HAND] + move - o[GOAL]) / ACTION_SCALE)
-
-
-COSTS = {"reach-v3": reach_action_cost}
-"""Tasks whose scripted expert has a one-step action cost (``--gate-deviation regret``)."""
 
 
 def _import_metaworld(env: str) -> Any:
@@ -203,16 +165,19 @@ class MetaWorldExpert:
 
     kind = "scripted"
     interface = "scripted"
+    task: str | None = None
+    """The one task a subclass supervises (None: any task)."""
 
     def __init__(self, env: gym.Env) -> None:
         task = env.get_wrapper_attr("task")
+        if self.task is not None and task != self.task:
+            raise IlkitError(f"{type(self).__name__} supervises metaworld/{self.task}, not metaworld/{task}")
         policies = require("metaworld.policies", "metaworld", f"metaworld/{task}")
         if task not in policies.ENV_POLICY_MAP:
             raise IlkitError(f"metaworld/{task} has no scripted policy in metaworld.policies")
         self.name = f"metaworld-{task}-scripted"
         self.policy = policies.ENV_POLICY_MAP[task]()
         self.low, self.high = env.action_space.low, env.action_space.high
-        self.action_cost = COSTS.get(task)  # None where the task has none: the regret gate says so in one line
 
     def reset(self, *, seed: int | None = None) -> None:
         pass  # the scripted policies are deterministic and stateless
@@ -222,6 +187,46 @@ class MetaWorldExpert:
             warnings.simplefilter("ignore")  # "Constant(s) may be too high": clipping is what we do next
             action = self.policy.get_action(np.asarray(obs, dtype=np.float64)[:BASE_DIM])
         return np.clip(action, self.low, self.high).astype(np.float32)
+
+
+class ReachExpert(MetaWorldExpert):
+    """reach-v3's scripted expert, which is also its supervisor: ``risk`` (the auto gate takes over) and
+    ``action_cost`` (``--gate-deviation regret``), both of the observation alone (see the module docstring)."""
+
+    task = "reach-v3"
+
+    @staticmethod
+    def risk(obs: Any) -> bool:
+        """True when the hand stopped (or moves away from the goal) short of success.
+
+        Reads hand, previous hand and goal from the first 39 dimensions. The first frame after a reset (hand
+        equal to its previous copy) is not a stop; neither is a hand whose fingertips are within the radius.
+        """
+        o = np.asarray(obs, dtype=np.float64).reshape(-1)
+        hand, prev, goal = o[HAND], o[PREV_HAND], o[GOAL]
+        if np.array_equal(hand, prev) or np.linalg.norm(hand + TCP_OFFSET - goal) <= REACH_RADIUS:
+            return False
+        v = hand - prev
+        return bool(np.linalg.norm(v) < STALL_SPEED or float(v @ (goal - hand)) < 0.0)
+
+    @staticmethod
+    def action_cost(obs: Any, action: Any) -> float:
+        """The one-step cost of ``action`` at ``obs``: the hand's distance to the goal after the commanded move,
+        in full steps (``ACTION_SCALE``), the move clipped to the action space as the env does.
+
+        The scripted expert steers the hand straight at the goal, so the gap between two actions' costs is the
+        progress one gives up against the other (``--gate-deviation regret``): a learner's proposal that is off
+        by 0.2 sideways while the hand is 10 cm away gives up about 0.002 of a step, one that turns back gives
+        up to 2. It is at most the actions' distance (triangle inequality), so at equal ``tau`` the regret gate
+        takes over on a subset of the action gate's steps.
+        """
+        o = np.asarray(obs, dtype=np.float64).reshape(-1)
+        move = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:3], -1.0, 1.0) * ACTION_SCALE
+        return float(np.linalg.norm(o[HAND] + move - o[GOAL]) / ACTION_SCALE)
+
+
+EXPERTS: dict[str, type[MetaWorldExpert]] = {"reach-v3": ReachExpert}
+"""Tasks whose expert is more than the scripted policy (a supervisor too); every other task gets ``MetaWorldExpert``."""
 
 
 def _make(task: str):
@@ -234,4 +239,4 @@ def spec_for(task: str) -> EnvSpec:
     if task not in names:
         near = [n for n in names if task.split("-")[0] in n][:6] or names[:6]
         raise IlkitError(f"unknown Meta-World task {task!r}: use one of {', '.join(near)}, ... ({len(names)} tasks)")
-    return EnvSpec(f"metaworld/{task}", _make(task), MetaWorldExpert, risk=RISKS.get(task))
+    return EnvSpec(f"metaworld/{task}", _make(task), EXPERTS.get(task, MetaWorldExpert))

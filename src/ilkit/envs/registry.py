@@ -12,6 +12,8 @@ from typing import Any, Callable
 
 import gymnasium as gym
 
+from ilkit.envs.experts import ForkExpert
+from ilkit.envs.track import TrackExpert
 from ilkit.errors import IlkitError
 
 ExpertFactory = Callable[[gym.Env], Any]
@@ -24,32 +26,20 @@ class EnvSpec:
     name: str
     make: Callable[..., gym.Env]
     expert: ExpertFactory | None = None
+    """The expert's class (or a function that builds it from the env): ``expert(env)``."""
     kwargs: dict[str, Any] = field(default_factory=dict)
     success_key: str = "is_success"
-    risk: Callable[[Any], bool] | None = None
-    """A risky-state predicate on one observation (HG-DAgger's auto gate takes over when it fires)."""
+
+    @property
+    def risk(self) -> Callable[[Any], bool] | None:
+        """The expert's risky-state predicate on one observation (HG-DAgger's auto gate takes over when it
+        fires): its class's ``risk`` (see ``ilkit.envs.experts``), None where it has none."""
+        risk = getattr(self.expert, "risk", None)
+        return risk if callable(risk) else None
 
 
 def _gym_maker(gym_id: str) -> Callable[..., gym.Env]:
     return lambda **kw: gym.make(gym_id, **kw)
-
-
-def _fork_expert(env: gym.Env) -> Any:
-    from ilkit.envs.experts import ForkExpert
-
-    return ForkExpert(env)
-
-
-def _fork_risk(obs: Any) -> bool:
-    from ilkit.envs.fork import fork_risk
-
-    return fork_risk(obs)
-
-
-def _track_expert(env: gym.Env) -> Any:
-    from ilkit.envs.track import TrackExpert
-
-    return TrackExpert(env)
 
 
 def _lazy(module: str, attr: str) -> Callable[..., Any]:
@@ -61,9 +51,9 @@ def _lazy(module: str, attr: str) -> Callable[..., Any]:
 
 
 ENVS: dict[str, EnvSpec] = {
-    "fork": EnvSpec("fork", _gym_maker("ilkit/Fork-v0"), _fork_expert, risk=_fork_risk),
-    "fork-discrete": EnvSpec("fork-discrete", _gym_maker("ilkit/ForkDiscrete-v0"), _fork_expert, risk=_fork_risk),
-    "track": EnvSpec("track", _gym_maker("ilkit/Track-v0"), _track_expert),
+    "fork": EnvSpec("fork", _gym_maker("ilkit/Fork-v0"), ForkExpert),
+    "fork-discrete": EnvSpec("fork-discrete", _gym_maker("ilkit/ForkDiscrete-v0"), ForkExpert),
+    "track": EnvSpec("track", _gym_maker("ilkit/Track-v0"), TrackExpert),
     "lunarlander": EnvSpec("lunarlander", _lazy("ilkit.envs.lunarlander", "make_lunarlander"),
                            _lazy("ilkit.envs.lunarlander", "LunarLanderExpert"), {"continuous": False}),
     "lunarlander-continuous": EnvSpec("lunarlander-continuous", _lazy("ilkit.envs.lunarlander", "make_lunarlander"),

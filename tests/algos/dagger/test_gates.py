@@ -1,10 +1,11 @@
-"""The auto gate on hand-made trajectories; the human gate's error; the fork risk predicate."""
+"""The auto gate on hand-made trajectories; the human gate's error; the risk predicate fork's expert offers."""
 
 import numpy as np
 import pytest
 
-from ilkit.algos.dagger.gates import AutoGate, Gate, action_deviation, make_gate, regret_deviation
-from ilkit.envs.fork import fork_risk
+from ilkit.algos.dagger.gates import AutoGate, Gate, action_deviation, expert_risk, make_gate, regret_deviation
+from ilkit.envs import env_spec, make_env, make_expert
+from ilkit.envs.experts import ForkExpert
 from ilkit.errors import IlkitError
 
 
@@ -153,10 +154,22 @@ def test_human_gate_says_no_device_in_one_line():
 
 
 def test_fork_risk_fires_near_obstacle_and_edge_only():
+    fork_risk = ForkExpert.risk
     assert fork_risk(np.array([0.0, 0.0, 0.0, 1.0, 0.0, 5.0])) is False
     assert fork_risk(np.array([0.0, 4.5, 0.0, 1.0, 0.1, 0.5])) is True
     assert fork_risk(np.array([1.7, 3.0, 0.0, 1.0, -1.7, 2.0])) is True
     assert fork_risk(np.array([1.0, 5.0, 0.0, 1.0, -1.0, 0.0])) is False  # the expert's passing distance
+
+
+@pytest.mark.parametrize("name", ["fork", "fork-discrete"])
+def test_the_gate_asks_the_expert_for_its_risk_and_the_registry_reports_the_same(name):
+    expert = make_expert(name, make_env(name))
+    assert expert_risk(expert) is ForkExpert.risk is env_spec(name).risk
+    assert expert_risk(make_expert("track", make_env("track"))) is None and env_spec("track").risk is None
+    assert expert_risk(CostedExpert()) is None
+    gate = make_gate("auto", tau=10.0, risk=expert_risk(expert), recover_steps=1)
+    near, safe = np.array([0.0, 4.5, 0.0, 1.0, 0.1, 0.5]), np.array([0.0, 0.0, 0.0, 1.0, 0.0, 5.0])
+    assert [gate.update(o, np.zeros(1), np.zeros(1)) for o in (near, safe)] == [True, False], "risky although the actions agree"
 
 
 def test_batched_deviations_match_the_per_step_ones():

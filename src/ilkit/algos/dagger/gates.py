@@ -55,6 +55,13 @@ def action_deviation(learner_action: Any, expert_action: Any, discrete: bool = F
     return float(action_deviations(np.asarray(learner_action)[None], np.asarray(expert_action)[None], discrete)[0])
 
 
+def expert_risk(expert: Any) -> RiskPredicate | None:
+    """The expert's risky-state predicate ``expert.risk(obs) -> bool`` (``ilkit.envs.experts``), None where it
+    offers none: what a supervisor knows about its task lives on its expert, not in tables keyed by env."""
+    risk = getattr(expert, "risk", None)
+    return risk if callable(risk) else None
+
+
 def regret_deviation(expert: Any, discrete: bool = True) -> Deviation:
     """The expert's own measure of what the learner's proposal gives up at ``obs`` (0 when they agree).
 
@@ -87,9 +94,10 @@ def regret_deviation(expert: Any, discrete: bool = True) -> Deviation:
 class AutoGate:
     """A simulated supervisor: takes over on a large deviation or a risky state, hands back once recovered.
 
-    Take-over: the learner deviates (below) or ``risk(obs)``. Hand-back: after ``recover_steps``
-    consecutive expert-controlled steps in which the state is safe (no risk) and the learner does not
-    deviate, so control returns only when the learner would act like the expert from here on.
+    Take-over: the learner deviates (below) or ``risk(obs)`` (the expert's own predicate, ``expert_risk``).
+    Hand-back: after ``recover_steps`` consecutive expert-controlled steps in which the state is safe (no
+    risk) and the learner does not deviate, so control returns only when the learner would act like the
+    expert from here on.
 
     The learner deviates when its proposals' mean deviation from the expert's actions over the last
     ``window`` steps exceeds ``tau`` (steps before the episode's first count as agreeing). With
