@@ -26,7 +26,7 @@ def ilkit(monkeypatch, capsys, *args):
 
 
 @pytest.mark.parametrize("spec, queries_per_step", [("open-loop", 1 / 4), ("receding:1", 1.0), ("receding:2", 1 / 2),
-                                                    ("ensemble:0.01", 1.0), ("blend:2", 1 / 2), ("blend:k/2", 1 / 2)])
+                                                    ("temporal:0.01", 1.0), ("blend:2", 1 / 2), ("blend:k/2", 1 / 2)])
 def test_eval_execute_every_executor(run_dir, monkeypatch, capsys, spec, queries_per_step):
     code, out, err = ilkit(monkeypatch, capsys, "eval", str(run_dir), "--episodes", "2", "--seed", "3", "--execute", spec,
                            "--num-envs", "2", "--json")

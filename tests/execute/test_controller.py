@@ -87,7 +87,7 @@ def test_k1_receding_1_equals_per_step_bc_exactly(bc_k1):
         assert np.array_equal(r.actions, per_step)
     assert report.queries_per_episode == pytest.approx(np.mean([r.length for r in results]))
     # with k = 1 every executor is the same per-step policy
-    for spec in ("open-loop", "ensemble:0.01", "blend:1"):
+    for spec in ("open-loop", "temporal:0.01", "blend:1"):
         _, again = evaluate_policy(bc_k1, "fork", 3, seed=50, execute=spec, num_envs=1)
         assert all(np.array_equal(a.actions, b.actions) for a, b in zip(results, again)), spec
 
@@ -100,7 +100,7 @@ def test_select_action_matches_the_controller_and_follows_config_execute(fork_da
     calls = []
     inner = policy.predict_action_chunk
     policy.predict_action_chunk = lambda *a, **kw: calls.append(1) or inner(*a, **kw)
-    for spec, expect in (("open-loop", 1), ("ensemble:0.01", 4)):
+    for spec, expect in (("open-loop", 1), ("temporal:0.01", 4)):
         policy.config.execute = spec
         policy.reset()
         calls.clear()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ilkit.errors import IlkitError
-from ilkit.execute import Blend, Ensemble, make_executor
+from ilkit.execute import Blend, TemporalEnsemble, make_executor
 from ilkit.execute.executors import weighted_vote
 
 
@@ -39,17 +39,17 @@ def test_k_over_2_and_k_resolve_per_chunk_length():
     assert make_executor("open-loop", 6).spec == "open-loop"
 
 
-def test_ensemble_weights_sum_to_one_and_favour_the_oldest():
-    ex = Ensemble(4, m=0.5)
+def test_temporal_ensemble_weights_sum_to_one_and_favour_the_oldest():
+    ex = TemporalEnsemble(4, m=0.5)
     w = ex.weights(4)
     assert w.sum() == pytest.approx(1.0)
     assert np.allclose(w, np.exp(-0.5 * np.arange(4)) / np.exp(-0.5 * np.arange(4)).sum())
     assert np.all(np.diff(w) < 0)  # i = 0 is the oldest and weighs most
-    assert np.allclose(Ensemble(4, m=0.0).weights(3), 1 / 3)
+    assert np.allclose(TemporalEnsemble(4, m=0.0).weights(3), 1 / 3)
 
 
-def test_ensemble_averages_every_prediction_covering_the_step():
-    ex = make_executor("ensemble:0.5", 3)
+def test_temporal_ensemble_averages_every_prediction_covering_the_step():
+    ex = make_executor("temporal:0.5", 3)
     w2, w3 = ex.weights(2), ex.weights(3)
     # chunk predicted at t covers t..t+2; the values make every mix distinguishable
     chunks = [np.array([[0.0], [1.0], [2.0]]), np.array([[10.0], [11.0], [12.0]]),
@@ -65,16 +65,16 @@ def test_ensemble_averages_every_prediction_covering_the_step():
     assert len(ex.predictions) == 3
 
 
-def test_ensemble_with_large_m_follows_the_oldest_prediction():
-    ex = make_executor("ensemble:50", 4)
+def test_temporal_ensemble_with_large_m_follows_the_oldest_prediction():
+    ex = make_executor("temporal:50", 4)
     ex.push(chunk(0))
     ex.pop()
     ex.push(chunk(100))
     assert float(ex.pop()[0]) == pytest.approx(1.0)  # the t=0 chunk's action for t=1, not the new 100
 
 
-def test_ensemble_reset_forgets_predictions():
-    ex = make_executor("ensemble:0.01", 4)
+def test_temporal_ensemble_reset_forgets_predictions():
+    ex = make_executor("temporal:0.01", 4)
     for t in range(3):
         ex.push(chunk(100 * t))
         ex.pop()
@@ -83,7 +83,7 @@ def test_ensemble_reset_forgets_predictions():
     ex.push(chunk(7))
     assert float(ex.pop()[0]) == 7.0  # nothing from before the reset is mixed in
     with pytest.raises(IlkitError, match="no prediction covering step"):
-        make_executor("ensemble:0.01", 4).pop()
+        make_executor("temporal:0.01", 4).pop()
 
 
 def test_blend_endpoints_equal_old_and_new_chunks():
@@ -111,13 +111,13 @@ def test_blend_with_m_equal_k_is_open_loop():
     assert (a, qa) == (b, qb)
 
 
-def test_discrete_ensemble_is_a_weighted_vote():
+def test_discrete_temporal_ensemble_is_a_weighted_vote():
     actions = np.array([[2], [1], [1]])
     assert weighted_vote(actions, np.array([0.5, 0.3, 0.2])).tolist() == [1]  # 0.5 < 0.3 + 0.2
     assert weighted_vote(actions, np.array([0.6, 0.2, 0.2])).tolist() == [2]
     assert weighted_vote(np.array([[0], [3]]), np.array([0.5, 0.5])).tolist() == [3]  # tie: newest wins
     chunks = ([[0], [4], [1]], [[1], [1], [1]], [[2], [1], [2]])
-    for spec, expect in (("ensemble:0", [0, 1, 1]), ("ensemble:5", [0, 4, 1])):
+    for spec, expect in (("temporal:0", [0, 1, 1]), ("temporal:5", [0, 4, 1])):
         ex, got = make_executor(spec, 3, discrete=True), []
         for c in chunks:
             ex.push(np.array(c, dtype=np.int64))
@@ -137,7 +137,7 @@ def test_discrete_blend_switches_at_mid_overlap():
 
 
 def test_double_push_in_one_step_is_an_error():
-    ex = make_executor("ensemble:0.01", 4)
+    ex = make_executor("temporal:0.01", 4)
     ex.push(chunk(0))
     with pytest.raises(IlkitError, match="already pushed at step 0"):
         ex.push(chunk(1))
@@ -157,8 +157,40 @@ def test_reset_clears_queue():
         assert ex.needs_query() and ex.t == 0, spec
 
 
-@pytest.mark.parametrize("spec", ["receding:0", "receding:5", "wobble", "ensemble:x", "ensemble:-1", "ensemble:nan",
+@pytest.mark.parametrize("spec", ["receding:0", "receding:5", "wobble", "temporal:x", "temporal:-1", "temporal:nan",
                                   "blend:9", "receding:1.5", "open-loop:2"])
 def test_bad_specs(spec):
     with pytest.raises(IlkitError):
         make_executor(spec, 4)
+
+
+@pytest.fixture
+def fresh_warnings(monkeypatch):
+    """Forget which deprecated spellings this process has already warned about."""
+    from ilkit.execute import executors
+
+    monkeypatch.setattr(executors, "_warned", set())
+
+
+@pytest.mark.parametrize("old, new", [("ensemble:0.5", "temporal:0.5"), ("ensemble", "temporal"), ("ensemble:0", "temporal:0")])
+def test_old_ensemble_spec_still_works_warns_once_and_matches_temporal(old, new, caplog, fresh_warnings):
+    with caplog.at_level("WARNING", logger="ilkit"):
+        assert not caplog.records and make_executor(new, 4)  # the new spelling is silent
+        assert not caplog.records
+        ex, same = make_executor(old, 4), make_executor(new, 4)
+        make_executor(old, 4)
+    assert [r.getMessage() for r in caplog.records] == [f"executor {old!r} is deprecated (it is removed in the next release): use {new!r}"]
+    assert type(ex) is type(same) is TemporalEnsemble and ex.m == same.m and ex.spec == same.spec
+    assert run(ex) == run(same), "the same actions at the same steps"
+    with pytest.raises(IlkitError, match="use open-loop, receding:M, temporal:m or blend:M"):
+        make_executor("ensembles:1", 4)
+
+
+def test_old_class_name_still_imports_with_a_warning(caplog):
+    import ilkit.execute
+
+    with caplog.at_level("WARNING", logger="ilkit"):
+        assert ilkit.execute.Ensemble is TemporalEnsemble
+    assert "use ilkit.execute.TemporalEnsemble" in caplog.text
+    with pytest.raises(AttributeError):
+        ilkit.execute.Ensembles  # noqa: B018

@@ -12,9 +12,9 @@ from ilkit.policies import load_policy
 from ilkit.policies.check import check_policy
 from ilkit.policies.registry import HEADS
 
-EXECUTORS = ["open-loop", "receding:1", "receding:k/2", "ensemble:0.01", "blend:k/2"]
+EXECUTORS = ["open-loop", "receding:1", "receding:k/2", "temporal:0.01", "blend:k/2"]
 K, STEPS = 4, 6
-REPLAN = {"open-loop": K, "receding:1": 1, "receding:k/2": K // 2, "ensemble:0.01": 1, "blend:k/2": K // 2}
+REPLAN = {"open-loop": K, "receding:1": 1, "receding:k/2": K // 2, "temporal:0.01": 1, "blend:k/2": K // 2}
 
 
 @pytest.fixture(scope="module")

@@ -6,21 +6,23 @@ for a new chunk and which action the env gets at each step. Timing for k = 4::
     step            t0   t1   t2   t3   t4   t5   t6   t7
     open-loop       Q    .    .    .    Q    .    .    .      Q = query the policy, . = use the queue
     receding:2      Q    .    Q    .    Q    .    Q    .
-    ensemble:m      Q    Q    Q    Q    Q    Q    Q    Q      action(t) = weighted mean of all chunks covering t
+    temporal:m      Q    Q    Q    Q    Q    Q    Q    Q      action(t) = weighted mean of all chunks covering t
     blend:2         Q    .    Q~   .    Q~   .    Q~   .      ~ = cross-fade old remainder -> new chunk
 
-Specs: ``open-loop``, ``receding:M`` (1 <= M <= k), ``ensemble:m`` (finite m >= 0; ACT uses 0.01),
+Specs: ``open-loop``, ``receding:M`` (1 <= M <= k), ``temporal:m`` (finite m >= 0; ACT uses 0.01),
 ``blend:M`` (1 <= M <= k). In each spec ``M`` may be written ``k/2`` (= max(1, k // 2)) or ``k``. Bare
-names take defaults: ``receding`` = ``receding:1``, ``ensemble`` = ``ensemble:0.01``, ``blend`` = ``blend:k/2``.
+names take defaults: ``receding`` = ``receding:1``, ``temporal`` = ``temporal:0.01``, ``blend`` = ``blend:k/2``.
+``ensemble:m`` (and bare ``ensemble``) is the old name of ``temporal:m``: it still works, with a one-line
+deprecation warning (once per process), and goes away in the next release.
 
-Ensemble weights follow ACT: the n predictions covering step t, oldest first, get w_i = exp(-m * i)
-with i = 0 for the OLDEST, normalized to sum to 1. With m > 0 the older plans dominate (consistency);
-m = 0 is a plain mean. At the first steps of an episode fewer chunks cover t (one at t = 0), and the
-weights are normalized over those that do.
+Temporal-ensemble weights follow ACT's temporal ensembling: the n predictions covering step t, oldest
+first, get w_i = exp(-m * i) with i = 0 for the OLDEST, normalized to sum to 1. With m > 0 the older
+plans dominate (consistency); m = 0 is a plain mean. At the first steps of an episode fewer chunks
+cover t (one at t = 0), and the weights are normalized over those that do.
 
 Discrete actions (integer choices, one per action dimension):
 
-- ``ensemble``: a weighted vote. Per dimension, each stored prediction for step t votes for its choice
+- ``temporal``: a weighted vote. Per dimension, each stored prediction for step t votes for its choice
   with its weight w_i; the choice with the largest total weight wins. Ties go to the tied choice of the
   newest prediction. (Averaging choice indices would invent an in-between choice nobody predicted.)
 - ``blend``: there is no in-between choice, so the cross-fade is a hard switch: overlap steps whose
@@ -29,12 +31,15 @@ Discrete actions (integer choices, one per action dimension):
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import deque
 
 import numpy as np
 
 from ilkit.errors import IlkitError
+
+log = logging.getLogger("ilkit")
 
 
 class Executor:
@@ -71,7 +76,7 @@ class Executor:
         if chunk.ndim != 2 or len(chunk) != self.chunk:
             raise IlkitError(f"executor {self.spec} expected a chunk of shape ({self.chunk}, Da), got {chunk.shape}")
         if self._pushed_at == self.t:
-            # A second chunk for the same step would be counted twice by the ensemble, or silently
+            # A second chunk for the same step would be counted twice by the temporal ensemble, or silently
             # replace the first elsewhere: both are caller bugs.
             raise IlkitError(f"executor {self.spec}: a chunk was already pushed at step {self.t}; pop() first")
         self._pushed_at = self.t
@@ -105,7 +110,7 @@ class Receding(Executor):
         return self.queue.popleft()
 
 
-class Ensemble(Executor):
+class TemporalEnsemble(Executor):
     """Temporal ensembling (ACT): query every step, average every stored prediction for the current step.
 
     Weights w_i = exp(-m * i), i = 0 for the oldest prediction still covering the step, normalized to 1.
@@ -113,9 +118,9 @@ class Ensemble(Executor):
 
     def __init__(self, chunk: int, m: float, discrete: bool = False) -> None:
         if not (math.isfinite(m) and m >= 0):
-            raise IlkitError(f"ensemble:{m} needs a finite m >= 0 (ACT uses 0.01)")
+            raise IlkitError(f"temporal:{m} needs a finite m >= 0 (ACT uses 0.01)")
         self.m = m
-        self.spec = f"ensemble:{m:g}"
+        self.spec = f"temporal:{m:g}"
         super().__init__(chunk, discrete)
 
     def reset(self) -> None:
@@ -224,6 +229,18 @@ def _steps_arg(arg: str, chunk: int, spec: str) -> int:
         raise IlkitError(f"executor {spec!r}: {arg!r} is not an integer (or k, k/2)") from None
 
 
+DEPRECATED = {"ensemble": "temporal"}
+"""Old executor names -> their new ones (kept for one release)."""
+_warned: set[str] = set()
+
+
+def warn_deprecated(old: str, new: str) -> None:
+    """One line on the ``ilkit`` logger, once per process per old spelling: ``old`` is deprecated, use ``new``."""
+    if old not in _warned:
+        _warned.add(old)
+        log.warning("executor %r is deprecated (it is removed in the next release): use %r", old, new)
+
+
 def make_executor(spec: str, chunk: int, discrete: bool = False) -> Executor:
     """Parses an executor spec (see module docstring) for chunk length ``chunk``."""
     name, _, arg = spec.strip().partition(":")
@@ -233,10 +250,13 @@ def make_executor(spec: str, chunk: int, discrete: bool = False) -> Executor:
         return Receding(chunk, _steps_arg(arg, chunk, spec) if arg else 1, discrete)
     if name == "blend":
         return Blend(chunk, _steps_arg(arg, chunk, spec) if arg else max(1, chunk // 2), discrete)
-    if name == "ensemble":
+    if name in DEPRECATED:
+        warn_deprecated(spec, DEPRECATED[name] + (f":{arg}" if arg else ""))
+        name = DEPRECATED[name]
+    if name == "temporal":
         try:
             m = float(arg) if arg else 0.01
         except ValueError:
             raise IlkitError(f"executor {spec!r}: {arg!r} is not a number") from None
-        return Ensemble(chunk, m, discrete)
-    raise IlkitError(f"unknown executor {spec!r}: use open-loop, receding:M, ensemble:m or blend:M")
+        return TemporalEnsemble(chunk, m, discrete)
+    raise IlkitError(f"unknown executor {spec!r}: use open-loop, receding:M, temporal:m or blend:M")

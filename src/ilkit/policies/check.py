@@ -113,7 +113,7 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
     try:
         # select_action goes through the configured executor: open-loop queries once per k steps,
         # ensembling queries every step. A select_action that skips the executor fails here.
-        for spec, expect in (("open-loop", 2), ("ensemble:0.01", 2 * k)):
+        for spec, expect in (("open-loop", 2), ("temporal:0.01", 2 * k)):
             cfg.execute = spec
             policy.reset()
             calls[0] = 0
