@@ -97,7 +97,7 @@ class DaggerRun:
         if cfg.init_run is not None:
             from ilkit.policies.checkpoint import read_config
 
-            if self.query is not None and self.query[0] == "ensemble":
+            if self.query is not None and self.query[0] == "disagreement":
                 raise IlkitError(f"--query {cfg.query}: round 1 asks round 0's trained policies, and --init gives one untrained-here policy")
 
             if "ensemble" in read_config(cfg.init_run):
