@@ -26,7 +26,7 @@ def bench_chunking(
     envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
     perturb: str = typer.Option("0,1", "--perturb", help="Comma-separated perturbation probabilities (envs with a perturb option)."),
     chunks: str = typer.Option("1,4,8,16", "--chunks", help="Comma-separated chunk lengths k."),
-    executors: str = typer.Option("open-loop,receding:1,receding:k/2,ensemble:0.01,blend:k/2", "--executors",
+    executors: str = typer.Option("open-loop,receding:1,receding:k/2,temporal:0.01,blend:k/2", "--executors",
                                   help="Comma-separated executor specs; k/2 resolves per chunk length."),
     policy: str = typer.Option(DEFAULT_CHUNKING_POLICY, "--policy", help="Head trained for every (env, k)."),
     demos: int = typer.Option(100, "--demos", help="Expert demos per env."),
