@@ -22,13 +22,13 @@ learns at 10 goals carries to the next. Every scripted expert of the default tas
 only (object - hand, goal - hand), so nothing it needs is hidden.
 
 ``reach-v3``'s expert (``ReachExpert``) is also a supervisor: its ``risk`` predicate, for HG-DAgger's auto
-gate, fires when the hand has stopped, or moves away from the goal, before the fingertips are there. Reach measures success at the fingertips'
-centre, 4.5 cm below the hand the observation reports, and the scripted expert steers the hand onto
-the goal; so the fingertips end 4.5 cm from it, inside the 5 cm radius by 5 mm. A learner whose hand
-stops 1-3 cm short of the goal therefore fails, while its actions stay within a few hundredths of
-the expert's (too close for an action-deviation gate to tell from noise). It also costs an action
-(``ReachExpert.action_cost``, for ``--gate-deviation regret``): the hand's distance to the goal after the
-move.
+gate, fires when the hand has stopped, or moves away from the goal, before the fingertips are there.
+Reach measures success at the fingertips' centre, 4.5 cm below the hand the observation reports, and the
+scripted expert steers the hand onto the goal; so the fingertips end 4.5 cm from it, inside the 5 cm
+radius by 5 mm. A learner whose hand stops 1-3 cm short of the goal therefore fails, while its actions
+stay within a few hundredths of the expert's (too close for an action-deviation gate to tell from
+noise). It also costs an action (``ReachExpert.action_cost``, for ``--gate-deviation regret``): the
+hand's distance to the goal after the move.
 """
 
 from __future__ import annotations
