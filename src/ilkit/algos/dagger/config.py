@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 from ilkit.algos.bc import TrainConfig
 from ilkit.algos.dagger.gates import DEVIATIONS
+from ilkit.algos.dagger.queries import QUERY_KINDS
 from ilkit.data.samplers import make_sampler
 from ilkit.errors import IlkitError
 from ilkit.policies.config import PolicySpec
@@ -26,7 +27,6 @@ from ilkit.policies.config import PolicySpec
 RETRAIN_MODES = ("scratch", "finetune")
 RISK_MODES = ("env", "none")
 GATE_KINDS = ("auto", "human")
-QUERY_KINDS = ("disagreement", "novelty")
 DEFAULT_TAU = 0.3
 TRAIN_SEED_STRIDE = 1000
 """Training-seed offset between the policies of one round (``train_seeds`` > 1); rounds differ by 1."""

@@ -36,7 +36,7 @@ from ilkit.algos.bc import check_settings, fit_policy
 from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
 from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, from_legacy  # noqa: F401 (re-exported)
 from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover
-from ilkit.algos.dagger.gates import AutoGate, action_deviations, make_gate, regret_deviation
+from ilkit.algos.dagger.gates import AutoGate, action_deviations, expert_risk, make_gate, regret_deviation
 from ilkit.collect.recorder import dataset_info_for, ensure_demos
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.config import from_dict, save
@@ -44,7 +44,7 @@ from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl
 from ilkit.data.lock import holding
 from ilkit.data.schema import ACTION, OBS
 from ilkit.data.samplers import make_sampler
-from ilkit.envs.registry import env_spec, make_env, make_expert
+from ilkit.envs.registry import make_env, make_expert
 from ilkit.errors import IlkitError
 from ilkit.algos.dagger.agents import GatedAgent, MixtureAgent
 from ilkit.rollout.runner import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
@@ -62,12 +62,11 @@ class DaggerRun:
         self.cfg, self.root = config, Path(root)
         self.on_rollout = on_rollout  # test hook: called after each committed rollout
         gate = config.gate
-        spec = env_spec(config.env)
-        self.risk = spec.risk if gate is not None and gate.risk == "env" else None
         probe = make_env(config.env, **config.env_kwargs)
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
         expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
         self.interface = getattr(expert, "interface", "scripted")
+        self.risk = expert_risk(expert) if gate is not None and gate.risk == "env" else None
         self.deviation = regret_deviation(expert, self.discrete) if gate is not None and gate.deviation == "regret" else None
         self.cover: NoveltyCover | None = None  # with gate_novelty: the round's known states, shared by its gates
         if gate is not None:  # a human gate or a bad gate setting fails here, before any work, in one line
