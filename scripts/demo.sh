@@ -3,4 +3,4 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/setup.sh"
-exec "$root/.venv/bin/ilkit" demo "$@"
+exec "$root/.venv/bin/ilkit" demo --config "$root/configs/demo.yaml" "$@"

@@ -2,9 +2,9 @@
 
 Layers, bottom to top (``docs``: data flows one way)::
 
-    ilkit (the root package: version only), errors, config
-    -> data -> envs -> execute -> policies -> rollout -> collect -> algos -> eval -> bench
-    -> demo, cli, cli_common
+    ilkit (the root package: version only), errors
+    -> data, config -> envs -> execute -> policies -> rollout -> collect -> algos -> eval -> bench
+    -> demo, cli, cli_common, cli_bench
 
 Every module under ``src/ilkit`` is parsed with ``ast``: ``import``/``from ... import`` statements at any
 depth (inside functions too, and under ``if TYPE_CHECKING``) and ``importlib.import_module("...")`` calls
@@ -26,8 +26,8 @@ import ilkit
 
 SRC = Path(ilkit.__file__).resolve().parent
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("ilkit", "errors", "config"),
-    ("data",),
+    ("ilkit", "errors"),
+    ("data", "config"),
     ("envs",),
     ("execute",),
     ("policies",),
@@ -36,15 +36,11 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("algos",),
     ("eval",),
     ("bench",),
-    ("demo", "cli", "cli_common"),
+    ("demo", "cli", "cli_common", "cli_bench"),
 )
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 
 ALLOWED: dict[tuple[str, str], str] = {
-    ("ilkit.config", "ilkit.data.jsonl"):
-        "config.save borrows data's atomic write_json; move that writer down (or into config) to drop this",
-    ("ilkit.bench.cli", "ilkit.cli_common"):
-        "bench's typer app reuses the CLI helpers (out, parse_list, typed); move bench/cli.py up beside cli.py",
 }
 """(importing module, imported module) -> why the upward import is still there."""
 

@@ -1,4 +1,4 @@
-"""The ``ilkit`` command line: collect, info, train, eval, dagger, demo; ``ilkit bench ...`` lives in ``ilkit.bench.cli``.
+"""The ``ilkit`` command line: collect, info, train, eval, dagger, demo; ``ilkit bench ...`` lives in ``ilkit.cli_bench``.
 
 Every command turns bad input into one line on stderr and exit code 2 (anything unforeseen into one
 line and exit code 1; ``ILKIT_TRACEBACK=1`` shows its traceback); with ``--json`` the last line
@@ -8,6 +8,7 @@ printed is one JSON object.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 import os
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import Optional
 
 import typer
 
-from ilkit.bench.cli import bench_app
+from ilkit.cli_bench import bench_app
 from ilkit.cli_common import ConfigFile, EnvKwargs, JsonOut, SetItems, check_plot_path, resolve, translate_legacy
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
@@ -230,19 +231,38 @@ def dagger(
     _out({"run": str(run.root), "rounds": rows}, json_out, table(rows, cols))
 
 
+@dataclass
+class DemoConfig:
+    """``ilkit demo``'s settings: Fork demos -> MSE and MDN -> both evaluated against the expert."""
+
+    demos: int = 100
+    """Expert episodes to collect (seeds 0..demos-1)."""
+    steps: int = 3000
+    """Training steps per policy."""
+    episodes: int = 100
+    """Evaluation episodes per agent."""
+    seed: int = 0
+    """Training seed."""
+
+
 @app.command()
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="Where the dataset, runs and figures go."),
-    demos: int = typer.Option(100, "--demos", help="Expert episodes to collect."),
-    steps: int = typer.Option(3000, "--steps", help="Training steps per policy."),
-    episodes: int = typer.Option(100, "--episodes", help="Evaluation episodes per agent."),
-    seed: int = typer.Option(0, "--seed"),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last."),
+    demos: Optional[int] = typer.Option(None, "--demos", help="Expert episodes to collect (default 100)."),
+    steps: Optional[int] = typer.Option(None, "--steps", help="Training steps per policy (default 3000)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per agent (default 100)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
 ) -> None:
     """The main job: Fork demos -> train -> evaluate -> table and figures."""
+    from dataclasses import asdict
+
     from ilkit.demo import run_demo
 
-    rows, text = run_demo(out, demos=demos, steps=steps, episodes=episodes, seed=seed)
+    cfg = resolve(DemoConfig, config, sets, {"demos": demos, "steps": steps, "episodes": episodes, "seed": seed})
+    rows, text = run_demo(out, **asdict(cfg))
     _out({"demo": str(out), "rows": rows}, json_out, text)
 
 

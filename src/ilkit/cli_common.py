@@ -24,16 +24,25 @@ JsonOut = typer.Option(False, "--json", help="Print one JSON object last.")
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 
-def resolve(cls: type[T], config: Optional[Path], sets: Optional[list[str]], flags: dict[str, Any]) -> T:
-    """The command's config: defaults < ``config`` file < ``flags`` (dotted key -> value; None = not given)
-    < ``sets``. One-line errors name the file or ``--set`` and the key."""
-    from ilkit.config import apply_overrides, from_dict, read_file, set_path
+def resolve_data(config: Optional[Path], sets: Optional[list[str]], flags: dict[str, Any],
+                 base: Optional[dict[str, Any]] = None) -> dict[str, Any]:
+    """The settings as plain data: ``base`` < ``config`` file < ``flags`` (dotted key -> value; None = not
+    given) < ``sets``."""
+    from ilkit.config import apply_overrides, merge, read_file, set_path
 
-    data = read_file(config) if config is not None else {}
+    data = merge(base or {}, read_file(config) if config is not None else {})
     for key, value in flags.items():
         if value is not None:
             set_path(data, key, value)
-    return from_dict(cls, apply_overrides(data, sets or []), str(config) if config is not None else "settings")
+    return apply_overrides(data, sets or [])
+
+
+def resolve(cls: type[T], config: Optional[Path], sets: Optional[list[str]], flags: dict[str, Any],
+            base: Optional[dict[str, Any]] = None) -> T:
+    """The command's config ``cls`` from ``resolve_data``; one-line errors name the file (or "settings") and the key."""
+    from ilkit.config import from_dict
+
+    return from_dict(cls, resolve_data(config, sets, flags, base), str(config) if config is not None else "settings")
 
 
 def parse_list(text: str, kind: type, option: str) -> tuple[Any, ...]:
@@ -77,6 +86,19 @@ def _query(value: str) -> list[str]:
     return ["query=null"] if q is None else [f"query.kind={q.kind}", f"query.threshold={q.threshold}"]
 
 
+def _head_kwargs(value: str) -> list[str]:
+    head, sep, kv = value.partition(":")
+    if not sep or not head or "=" not in kv:
+        raise IlkitError(f"--head-kwargs {value!r}: expected HEAD:key=value, e.g. ar:bins=64")
+    return [f"head_kwargs.{head}.{kv}"]
+
+
+def _samplers(value: str) -> list[str]:
+    from ilkit.data.samplers import split_specs
+
+    return ["samplers=[" + ", ".join(f"'{spec}'" for spec in split_specs(value)) + "]"]
+
+
 _GATE = {"--tau": "gate.tau", "--recover-steps": "gate.recover_steps", "--gate-window": "gate.window",
          "--gate-deviation": "gate.deviation", "--gate-novelty": "gate.novelty", "--risk": "gate.risk",
          "--label-pre-steps": "gate.label_pre_steps"}
@@ -94,18 +116,20 @@ LEGACY: dict[str, Legacy] = {
                "--sampler": "sampler", "--execute": "policy.execute", "--pre-steps": "gate.pre_steps",
                "--rollout-steps": "rollout_steps", "--steps": "train.steps", "--train-seeds": "train_seeds",
                "--batch-size": "train.batch_size", "--eval-episodes": "eval_episodes", **_GATE, **_SHAPE},
-    "bench suite": {"--discrete-policy": "discrete_policy", "--steps": "train.steps", "--batch-size": "train.batch_size",
-                    "--lr": "train.lr", "--obs-noise": "train.obs_noise", "--n-obs": "policy.n_obs", "--chunk": "policy.chunk",
-                    "--hidden": "policy.hidden", "--depth": "policy.depth", "--execute": "execute", "--ensemble": "ensemble",
-                    "--metaworld-obs": "metaworld_obs", "--episodes": "episodes", "--num-envs": "num_envs"},
-    "bench chunking": {"--hidden": "hidden", "--depth": "depth", "--num-envs": "num_envs", "--perturb": "perturb",
-                       "--chunks": "chunks", "--executors": "executors", "--demos": "demos", "--steps": "steps"},
-    "bench multimodal": {"--chunk": "chunk", "--demos": "demos", "--steps": "steps", "--head-kwargs": "head_kwargs.*"},
+    "bench suite": {f"--{k.replace('_', '-')}": k for k in ("discrete_policy", "steps", "batch_size", "lr", "obs_noise", "n_obs", "chunk",
+                                                          "hidden", "depth", "execute", "ensemble", "metaworld_obs", "episodes", "num_envs")},
+    "bench chunking": {f"--{k.replace('_', '-')}": k for k in ("hidden", "depth", "num_envs", "perturb", "chunks", "executors", "demos", "steps")},
+    "bench multimodal": {"--chunk": "chunk", "--demos": "demos", "--steps": "steps", "--head-kwargs": _head_kwargs},
     "bench compounding": {"--noise": "noise", "--seeds": "seeds", "--steps": "steps", "--horizons": "horizons"},
+    "bench dagger": {**{f"--{k.replace('_', '-')}": k for k in (
+        "policy", "bc_demos", "init_demos", "rounds", "per_round", "steps", "hidden", "depth", "chunk", "execute", "eval_episodes",
+        "tau", "risk", "gate_window", "recover_steps", "gate_deviation", "gate_novelty", "label_pre_steps", "metaworld_obs",
+        "rollout_steps", "methods", "beta", "query", "retrain", "finetune_steps", "train_seeds")},
+        "--samplers": _samplers, "--no-refine-bc": "refine_bc=false!", "--refine-bc": "refine_bc!"},
 }
 """Per command path, the flags older ilkit took that now live in its config (one release of grace)."""
 
-LIST_KEYS = ("perturb", "chunks", "executors", "horizons")
+LIST_KEYS = ("perturb", "chunks", "executors", "horizons", "bc_demos", "methods")
 """Settings that old flags gave as comma-separated text and configs hold as lists."""
 
 
@@ -141,7 +165,8 @@ def translate_legacy(argv: Sequence[str], command: str, known: set[str]) -> list
             i += 1 if eq else 2
             continue
         if isinstance(target, str) and target.endswith("!"):
-            items, i = [f"{target[:-1]}=true"], i + 1
+            key = target[:-1]
+            items, i = [key if "=" in key else f"{key}=true"], i + 1
         else:
             if eq:
                 value, i = inline, i + 1

@@ -23,7 +23,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ilkit.algos.bc import TrainConfig, train_on_dataset
-from ilkit.algos.dagger.loop import DaggerConfig, DaggerRun
+from ilkit.algos.dagger import DaggerConfig, DaggerRun
+from ilkit.policies.config import PolicySpec
 from ilkit.collect.recorder import collect
 from ilkit.data.dataset import Dataset
 from ilkit.eval.evaluate import evaluate_policy
@@ -87,9 +88,9 @@ def _one(T: int, seed: int, cfg: CompoundingConfig, root: Path) -> tuple[float, 
         collect("track", data, cfg.episodes, seed=seed * 1000, env_kwargs=kw, keep="all")
     ds = Dataset(data)
     bc, _ = train_on_dataset(ds, "mse", tcfg, None, hidden=cfg.hidden, depth=cfg.depth)
-    dcfg = DaggerConfig(env="track", data=str(data), rounds=cfg.rounds, episodes_per_round=cfg.per_round, beta=cfg.beta,
-                        steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, eval_episodes=2, seed=seed,
-                        env_kwargs={**kw, "noise": cfg.noise})  # the learner rolls out with its per-step error
+    dcfg = DaggerConfig(env="track", data=str(data), rounds=cfg.rounds, per_round=cfg.per_round, beta=cfg.beta,
+                        eval_episodes=2, seed=seed, env_kwargs={**kw, "noise": cfg.noise},  # the learner rolls out with its per-step error
+                        policy=PolicySpec(hidden=cfg.hidden, depth=cfg.depth), train=TrainConfig(steps=cfg.steps, progress=False))
     # DAgger's demos are the first init_demos of the same dataset: a sub-dataset keeps the label count exact.
     init = root / f"init_T{T}_s{seed}"
     if not (init / "meta" / "info.json").is_file():

@@ -31,14 +31,15 @@ from typing import Any, Iterator, Sequence
 
 from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
 from ilkit.algos.dagger.loop import DaggerRun, mean_evaluations
-from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, check_retrain, check_risk, check_sampler
-from ilkit.algos.dagger.queries import check_query
+from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, GateConfig, QueryConfig
+from ilkit.policies.config import PolicySpec
 from ilkit.bench.machine import machine
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.verdicts import FRACTION, PER_POINT, mean_rows, refine_bc, verdicts, with_seed_verdicts
 from ilkit.bench.workers import in_workers
 from ilkit.algos.dagger.gates import DEVIATIONS
-from ilkit.collect.recorder import collect
+from ilkit.collect.recorder import ensure_demos
+from ilkit.config import to_dict
 from ilkit.data.dataset import Dataset
 from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl, write_json
 from ilkit.data.lock import holding
@@ -122,6 +123,19 @@ class BenchConfig:
     refine_bc: bool = True
     """Bisect BC's grid (more demo counts between two of ``bc_demos``) while a BC point could decide an UNDECIDED verdict."""
 
+    def dagger_config(self, env: str, method: str, sampler: str, data: str, env_kwargs: dict[str, Any],
+                      obs_dims: list[int] | None) -> DaggerConfig:
+        """The config of one interactive curve: ``method`` (dagger or hg-dagger) with ``sampler`` from ``data``."""
+        gated = METHODS[method] != "none"
+        gate = GateConfig(tau=self.tau, recover_steps=self.recover_steps, window=self.gate_window, deviation=self.gate_deviation,
+                          novelty=self.gate_novelty, risk=self.risk, label_pre_steps=self.label_pre_steps) if gated else None
+        return DaggerConfig(
+            env=env, data=data, rounds=self.rounds, per_round=self.per_round, beta=self.beta, sampler=sampler, retrain=self.retrain,
+            finetune_steps=self.finetune_steps, rollout_steps=self.rollout_steps, train_seeds=self.train_seeds,
+            eval_episodes=self.eval_episodes, seed=self.seed, env_kwargs=env_kwargs,
+            policy=PolicySpec(head=self.policy, chunk=self.chunk, obs_dims=obs_dims, hidden=self.hidden, depth=self.depth, execute=self.execute),
+            train=TrainConfig(steps=self.steps, progress=False), gate=gate, query=None if gated else QueryConfig.parse(self.query))
+
     def __post_init__(self) -> None:
         counts = {"--repeats": self.repeats, "--train-seeds": self.train_seeds, "--init-demos": self.init_demos, "--per-round": self.per_round,
                   "--steps": self.steps, "--hidden": self.hidden, "--depth": self.depth, "--eval-episodes": self.eval_episodes}
@@ -135,18 +149,14 @@ class BenchConfig:
         if self.gate_deviation not in DEVIATIONS:
             raise IlkitError(f"bench dagger: --gate-deviation {self.gate_deviation!r}: use {' or '.join(DEVIATIONS)}")
         bad += [f"--rollout-steps {self.rollout_steps}"] if self.rollout_steps is not None and self.rollout_steps < 1 else []
-        beta_schedule(self.beta)
-        if "dagger" in self.methods:
-            check_query(self.query, self.train_seeds, "none")
-        check_retrain(self.retrain, self.finetune_steps)
-        check_risk(self.risk)
         if not self.samplers or len({folder_name(s) for s in self.samplers}) < len(self.samplers):
             raise IlkitError(f"bench dagger: --samplers {','.join(self.samplers)}: name each sampler once")
-        for spec in self.samplers:
-            check_sampler(spec)
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
+        for method in self.methods:  # the runs' own configs check every shared setting, once
+            for sampler in self.samplers:
+                self.dagger_config("fork", method, sampler, "data", {}, None)
         if bad or not self.bc_demos:
             raise IlkitError(f"bench dagger: {', '.join(bad) or '--bc-demos (empty)'}: counts must be >= 1 "
                              "(--rounds >= 0, --tau > 0)")
@@ -202,18 +212,11 @@ def env_rows(env: str, cfg: BenchConfig, root: Path) -> list[dict[str, Any]]:
     common = expert_and_demos(env, cfg, root)
     rows = [bc_row(env, cfg, root, n, common) for n in cfg.bc_demos]
     init = root / "init"
-    ensure_demos(env, init, cfg.init_demos, cfg.seed, kw)
+    ensure_demos(env, init, cfg.init_demos, seed=cfg.seed, env_kwargs=kw)
     for method in cfg.methods:
         gate = METHODS[method]
         for sampler in cfg.samplers:
-            dcfg = DaggerConfig(env=env, policy=cfg.policy, data=str(init), rounds=cfg.rounds, episodes_per_round=cfg.per_round,
-                                beta=cfg.beta, query=cfg.query if method == "dagger" else "all", retrain=cfg.retrain, finetune_steps=cfg.finetune_steps, gate=gate, sampler=sampler,
-                                steps=cfg.steps, hidden=cfg.hidden, depth=cfg.depth, chunk=cfg.chunk, execute=cfg.execute,
-                                eval_episodes=cfg.eval_episodes, tau=cfg.tau, gate_window=cfg.gate_window, recover_steps=cfg.recover_steps, risk=cfg.risk, gate_deviation=cfg.gate_deviation,
-                                label_pre_steps=cfg.label_pre_steps if method == "hg-dagger" else 0,
-                                gate_novelty=cfg.gate_novelty if method == "hg-dagger" else None,
-                                rollout_steps=cfg.rollout_steps, train_seeds=cfg.train_seeds,
-                                seed=cfg.seed, env_kwargs=kw, obs_dims=obs_dims)
+            dcfg = cfg.dagger_config(env, method, sampler, str(init), kw, obs_dims)
             for r in interactive_rows(dcfg, root / f"{method}-{folder_name(sampler)}"):
                 rows.append({**common, "method": method, "sampler": sampler, "round": r["round"], "demos": cfg.init_demos,
                              **{k: r[k] for k in PER_POINT if k in r}})
@@ -225,20 +228,8 @@ def expert_and_demos(env: str, cfg: BenchConfig, root: Path) -> dict[str, Any]:
     ``cfg.seed``, ``cfg.seed + 1``, ...); returns the fields every row of ``env`` shares."""
     kw, _ = env_view(env, cfg)
     ex, _ = evaluate_expert(env, cfg.eval_episodes, seed=1000, env_kwargs=kw)
-    ensure_demos(env, root / "demos", max(cfg.bc_demos), cfg.seed, kw)
+    ensure_demos(env, root / "demos", max(cfg.bc_demos), seed=cfg.seed, env_kwargs=kw)
     return {"env": env, "expert_success_rate": ex.success_rate, "expert_mean_return": ex.mean_return}
-
-
-def ensure_demos(env: str, path: Path, n: int, seed: int, kw: dict[str, Any]) -> None:
-    """Collects expert demos into ``path`` (seeds ``seed``, ``seed + 1``, ...) until it holds ``n``.
-
-    A resumed bench's dataset continues from the seed after its last episode, which gives the episodes
-    one collection of ``n`` would have (``collect`` keeps the successful episodes in seed order)."""
-    have = Dataset(path).episodes if path.is_dir() else []
-    if have and have[-1].seed is None:
-        raise IlkitError(f"bench dagger --resume: {path} episode {have[-1].index} has no seed (not collected by the bench)")
-    if len(have) < n:
-        collect(env, path, n - len(have), seed=seed if not have else int(have[-1].seed) + 1, env_kwargs=kw)
 
 
 def bc_row(env: str, cfg: BenchConfig, root: Path, n: int, common: dict[str, Any]) -> dict[str, Any]:
@@ -284,8 +275,9 @@ def interactive_rows(dcfg: DaggerConfig, out: Path) -> list[dict[str, Any]]:
     if not (out / "dagger.json").is_file():
         return DaggerRun(dcfg, out).run()
     run = DaggerRun.resume(out)
-    for k, want in asdict(dcfg).items():
-        have = getattr(run.cfg, k)
+    kept = to_dict(run.cfg)
+    for k, want in to_dict(dcfg).items():
+        have = kept[k]
         same = Path(have).resolve() == Path(want).resolve() if k == "data" and have and want else have == want
         if k != "rounds" and not same:
             raise IlkitError(f"bench dagger --resume: the kept run {out} has {k} = {have!r}, this bench asks {want!r}")

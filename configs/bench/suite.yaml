@@ -1,0 +1,12 @@
+# BC against the scripted expert from 10 demos per task, all 39 Meta-World numbers.
+# ilkit bench suite --config configs/bench/suite.yaml --json
+tasks: [metaworld/reach-v3, metaworld/push-v3, metaworld/door-open-v3, metaworld/drawer-close-v3, metaworld/button-press-v3, lunarlander]
+demos: 10
+policy: mse
+discrete_policy: categorical
+steps: 2000
+hidden: 256
+depth: 3
+episodes: 50
+metaworld_obs: full
+seed: 0

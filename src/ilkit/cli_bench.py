@@ -1,0 +1,176 @@
+"""``ilkit bench ...``: one command per benchmark; each prints a table, ``--json`` one JSON object last.
+
+Every bench reads its config dataclass (``--config FILE``, then its few flags, then ``--set key=value``);
+imports of the benchmarks themselves happen inside each command, so ``--help`` needs no torch import.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ilkit.cli_common import ConfigFile, JsonOut, SetItems, check_plot_path, parse_list, resolve, resolve_data
+from ilkit.cli_common import out as _out
+from ilkit.errors import IlkitError
+
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: each prints a table, --json prints one JSON object last.")
+
+DAGGER_COLUMNS = ["env", "method", "sampler", "expert_labels", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return"]
+
+
+def _names(text: Optional[str], option: str) -> Optional[list[str]]:
+    return list(parse_list(text, str, option)) if text else None
+
+
+@bench_app.command("chunking")
+def bench_chunking(
+    envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Head trained for every (env, k) (default mdn)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per row (default 100)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    out: Optional[Path] = typer.Option(None, "--out", help="Datasets, runs and chunking.png go here (default runs/bench-chunking)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Chunk length x executor: success, queries, compute and smoothness, with and without perturbation
+    (settings: ilkit.bench.chunking.ChunkingConfig)."""
+    from ilkit.bench.chunking import ChunkingConfig, render_text, run_chunking
+    from ilkit.config import save
+
+    cfg = resolve(ChunkingConfig, config, sets, {"envs": _names(envs, "--envs"), "policy": policy, "episodes": episodes, "seed": seed,
+                                                 "out": str(out) if out else None})
+    if cfg.envs:
+        from ilkit.envs.registry import env_spec
+
+        for name in cfg.envs:
+            env_spec(name)  # unknown names fail now, not after the first env's training
+    rows, summary = run_chunking(cfg, log=lambda s: typer.echo(s, err=True))
+    save(cfg, Path(cfg.out) / "bench.json")
+    _out({"bench": "chunking", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
+@bench_app.command("compounding")
+def bench_compounding(
+    plot: Path = typer.Option(Path("runs/bench/compounding.png"), "--plot", help="Log-log plot of cost vs T."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Total cost vs horizon for BC and DAgger at matched expert labels on ``track``, with fitted exponents
+    (settings: ilkit.bench.compounding.CompoundingConfig)."""
+    from ilkit.bench.compounding import CompoundingConfig, run_compounding, save_plot
+    from ilkit.eval.report import table
+
+    cfg = resolve(CompoundingConfig, config, sets, {"seed": seed})
+    if not cfg.noise >= 0 or cfg.seeds < 1 or cfg.steps < 1:
+        raise IlkitError(f"bench compounding: noise must be >= 0, seeds and steps >= 1, got {cfg.noise}, {cfg.seeds}, {cfg.steps}")
+    if min(cfg.horizons) < 1 or len(set(cfg.horizons)) < 2:
+        raise IlkitError(f"bench compounding: horizons {list(cfg.horizons)}: need at least two different horizons >= 1 (the fit is log-log)")
+    check_plot_path(plot)
+    res = run_compounding(cfg)
+    save_plot(res, plot)
+    e, p, ps = res["exponents"], res["pass"], res["exponents_per_seed"]
+    text = table(res["rows"], ["method", "horizon", "cost", "expert_labels"]) + (
+        f"\nexponent bc {e['bc']:.2f} (target >= 1.6: {'PASS' if p['bc'] else 'FAIL'}), "
+        f"dagger {e['dagger']:.2f} (target <= 1.3: {'PASS' if p['dagger'] else 'FAIL'}); plot {plot}"
+        f"\nper repeat: bc {', '.join(f'{x:.2f}' for x in ps['bc'])}; dagger {', '.join(f'{x:.2f}' for x in ps['dagger'])}")
+    _out({"bench": "compounding", "rows": res["rows"], "exponents": e, "exponents_per_seed": ps, "noise": res["noise"], "pass": p,
+          "plot": str(plot)}, json_out, text)
+
+
+@bench_app.command("dagger")
+def bench_dagger(
+    envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default fork,lunarlander,metaworld/reach-v3; names that do not resolve are skipped)."),
+    repeats: Optional[int] = typer.Option(None, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows use their means."),
+    jobs: int = typer.Option(1, "--jobs", help="Run the repeats side by side, one process each (the rows are those of a serial run; set OMP_NUM_THREADS=1)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    quick: bool = typer.Option(False, "--quick", help="Tiny sizes under the file and --set (a smoke run, not a measurement)."),
+    plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
+    workdir: Optional[Path] = typer.Option(None, "--workdir", help="Keep the demos and every run here, a new or empty folder (default: a temporary one)."),
+    resume: bool = typer.Option(False, "--resume", help="With --workdir: reuse an earlier bench's demos, BC points and runs there (only rounds, bc_demos, methods, samplers, refine_bc, and for repeats seed/repeats may differ)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (settings: ilkit.bench.dagger.BenchConfig)."""
+    from ilkit.bench.dagger import BenchConfig, bench_output, run_bench, save_plot
+    from ilkit.config import from_dict, to_dict
+    from ilkit.eval.report import table
+
+    check_plot_path(plot)
+    data = resolve_data(config, sets, {"seed": seed, "repeats": repeats}, base=to_dict(BenchConfig.quick(seed or 0)) if quick else None)
+    env_list = data.pop("envs", None)  # a config file may name the envs too
+    cfg = from_dict(BenchConfig, data, str(config) if config else "settings")
+    names = _names(envs, "--envs") or env_list or ["fork", "lunarlander", "metaworld/reach-v3"]
+    rows, verdicts, skipped = run_bench(list(names), cfg, workdir, resume=resume, jobs=jobs)
+    save_plot(rows, verdicts, plot)
+    lines = [table(rows, DAGGER_COLUMNS)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]
+    _out({**bench_output(cfg, rows, verdicts, skipped), "plot": str(plot)}, json_out, "\n".join(lines))
+
+
+@bench_app.command("pool")
+def bench_pool(
+    files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds, or at shared seeds with other parts of the grid (a pooled output too)."),
+    plot: Path = typer.Option(Path("runs/bench/dagger_pool.png"), "--plot", help="The pooled curves, as bench dagger plots them."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last (itself a bench dagger output that can be pooled)."),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds: pool only these of the files' seeds (e.g. one seed set of a nine-seed output)."),
+) -> None:
+    """Pools bench dagger runs at disjoint seeds (or at the same seeds, each with other samplers or methods) into the rows and verdicts of one --repeats bench over all of them."""
+    from ilkit.bench.dagger import save_plot
+    from ilkit.bench.pool import pool
+    from ilkit.eval.report import table
+
+    check_plot_path(plot)
+    res = pool(files, None if seeds is None else list(parse_list(seeds, int, "--seeds")))
+    save_plot(res["rows"], res["targets"], plot)
+    lines = [table(res["rows"], DAGGER_COLUMNS), f"seeds {', '.join(map(str, res['seeds']))}"] + [v["line"] for v in res["targets"]]
+    _out({**res, "plot": str(plot)}, json_out, "\n".join(lines + [f"plot {plot}"]))
+
+
+@bench_app.command("suite")
+def bench_suite(
+    tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated (default: the 5 Meta-World tasks and lunarlander)."),
+    demos: Optional[int] = typer.Option(None, "--demos", help="Expert demos per task (default 10)."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Head for continuous-action tasks (default mse)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demos and checkpoints; demos are reused (default runs/bench-suite)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Collect demos, train and evaluate per task against the expert on the same seeds; targets pass/fail
+    (settings: ilkit.bench.suite.SuiteConfig)."""
+    from ilkit.bench.suite import SuiteConfig, run_suite
+    from ilkit.config import save
+
+    names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or None
+    cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "demos": demos, "policy": policy, "seed": seed,
+                                              "out": str(out) if out else None})
+    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
+    save(cfg, Path(cfg.out) / "bench.json")
+    _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
+
+
+@bench_app.command("multimodal")
+def bench_multimodal(
+    out: Path = typer.Option(Path("runs/bench-multimodal"), "--out", help="Demos, runs, results.json and figures go here."),
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads (default: all continuous + categorical)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per head (default 100)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Every head on fork / fork-discrete: success, collisions, left/right split, speed, size, targets
+    (settings: ilkit.bench.multimodal.MultimodalConfig; head options as head_kwargs.HEAD.key=value)."""
+    from ilkit.bench.multimodal import MultimodalConfig, format_report, run_multimodal
+    from ilkit.config import save
+
+    cfg = resolve(MultimodalConfig, config, sets, {"heads": _names(heads, "--heads"), "episodes": episodes, "seed": seed})
+    result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
+    save(cfg, out / "bench.json")
+    _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))

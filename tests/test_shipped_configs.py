@@ -1,0 +1,37 @@
+"""Every config under configs/ loads into the config of the command it names (a figure is one command)."""
+
+from pathlib import Path
+
+import pytest
+
+from ilkit.bench.chunking import ChunkingConfig
+from ilkit.bench.compounding import CompoundingConfig
+from ilkit.bench.dagger import BenchConfig
+from ilkit.bench.multimodal import MultimodalConfig
+from ilkit.bench.suite import SuiteConfig
+from ilkit.cli import DemoConfig
+from ilkit.config import from_dict, read_file
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
+           "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, "bench/dagger": BenchConfig}
+
+
+def config_class(path: Path) -> type:
+    rel = path.relative_to(CONFIGS).with_suffix("").as_posix()
+    return CLASSES.get(rel) or CLASSES[rel.rsplit("/", 1)[0]]
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.rglob("*.yaml")), ids=lambda p: p.name)
+def test_a_shipped_config_loads(path):
+    data = read_file(path)
+    data.pop("envs", None) if config_class(path) is BenchConfig else None  # bench dagger takes its envs beside its config
+    cfg = from_dict(config_class(path), data, str(path))
+    assert all(getattr(cfg, k) == (tuple(v) if isinstance(v, list) and isinstance(getattr(cfg, k), tuple) else v)
+               for k, v in data.items() if not isinstance(v, dict))
+
+
+def test_every_figure_in_results_names_a_shipped_config():
+    results = (CONFIGS.parent / "docs" / "results.md").read_text()
+    named = {part.split()[0].rstrip("`") for part in results.split("--config ")[1:]}
+    assert named and all((CONFIGS.parent / n).is_file() for n in named), sorted(n for n in named if not (CONFIGS.parent / n).is_file())
