@@ -102,7 +102,13 @@ def _samplers(value: str) -> list[str]:
 _GATE = {"--tau": "gate.tau", "--recover-steps": "gate.recover_steps", "--gate-window": "gate.window",
          "--gate-deviation": "gate.deviation", "--gate-novelty": "gate.novelty", "--risk": "gate.risk",
          "--label-pre-steps": "gate.label_pre_steps"}
-_SHAPE = {"--hidden": "policy.hidden", "--depth": "policy.depth", "--chunk": "policy.chunk", "--obs-dims": "policy.obs_dims"}
+def _obs_dims(value: str) -> list[str]:
+    from ilkit.policies.config import parse_obs_dims
+
+    return [f"policy.obs_dims={parse_obs_dims(value)}"]
+
+
+_SHAPE = {"--hidden": "policy.hidden", "--depth": "policy.depth", "--chunk": "policy.chunk", "--obs-dims": _obs_dims}
 
 LEGACY: dict[str, Legacy] = {
     "collect": {"--expert": "expert", "--keep": "keep", "--action-noise": "action_noise"},

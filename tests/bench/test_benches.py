@@ -163,12 +163,12 @@ def test_bench_dagger_methods_rollout_cap_beta_retrain_risk_and_gate(tmp_path):
     run = tmp_path / "track" / "dagger-uniform"
     assert {m.length for m in Dataset(run / "rollouts").episodes} == {4}  # cut at --rollout-steps; the horizon is 10
     saved = json.loads((run / "dagger.json").read_text())
-    assert (saved["beta"], saved["retrain"], saved["finetune_steps"], saved["risk"]) == ("constant:0.5", "finetune", 5, "none")
-    assert (saved["gate_window"], saved["recover_steps"], saved["gate_novelty"]) == (3, 2, None)
+    assert (saved["beta"], saved["retrain"], saved["finetune_steps"]) == ("constant:0.5", "finetune", 5)
+    assert saved["gate"] is None  # plain DAgger: the gate settings are HG-DAgger's only
     assert [json.loads(x)["beta"] for x in (run / "rounds.jsonl").read_text().splitlines()] == [None, 0.5]
     for bad in (dict(methods=("bc",)), dict(methods=()), dict(rollout_steps=0), dict(beta="constant:2"), dict(retrain="warm"),
                 dict(finetune_steps=5), dict(risk="always"), dict(recover_steps=0), dict(gate_deviation="score"), dict(gate_novelty=-1.0)):
-        with pytest.raises(IlkitError, match="--methods|--rollout-steps|--beta|--retrain|--finetune-steps|--risk|--recover-steps|--gate-deviation|--gate-novelty"):
+        with pytest.raises(IlkitError, match="--methods|--rollout-steps|beta|retrain|finetune_steps|risk|recover-steps|recover_steps|gate-deviation|gate.novelty|gate-novelty"):
             BenchConfig(**bad)
 
 

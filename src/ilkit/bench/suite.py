@@ -19,7 +19,7 @@ import gymnasium as gym
 
 from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
 from ilkit.algos.bc import check_settings
-from ilkit.collect import collect
+from ilkit.collect.recorder import ensure_demos
 from ilkit.data import Dataset
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
@@ -113,18 +113,6 @@ def metaworld_view(env: str, mode: str) -> tuple[dict[str, Any], list[int] | Non
     return {}, None
 
 
-def _demos(env: str, n: int, root: Path, seed: int, env_kwargs: dict[str, Any]) -> Dataset:
-    """At least N successful expert demos of ``env`` in ``root/demos`` (kept, and topped up by later runs)."""
-    path = root / ("demos" + "".join(f"-{k}-{v}" for k, v in sorted(env_kwargs.items())))
-    have = Dataset(path) if (path / "meta" / "info.json").is_file() else None
-    if have is not None and len(have) >= n:
-        return have
-    used = [m.seed for m in have.episodes if m.seed is not None] if have is not None else []
-    collect(env, path, n - (len(have) if have is not None else 0), seed=max(used) + 1 if used else seed, num_envs=1,
-            env_kwargs=env_kwargs)
-    return Dataset(path)
-
-
 def _head_for(env: str, cfg: SuiteConfig) -> str:
     """The head for ``env``'s action kind (both were checked against their kinds by SuiteConfig)."""
     probe = make_env(env)
@@ -138,7 +126,8 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     head = _head_for(env, cfg)
     root = Path(cfg.out) / _slug(env)
     env_kwargs, obs_dims = metaworld_view(env, cfg.metaworld_obs)
-    ds = _demos(env, cfg.demos, root, cfg.seed, env_kwargs)
+    path = root / ("demos" + "".join(f"-{k}-{v}" for k, v in sorted(env_kwargs.items())))  # kept, topped up by later runs
+    ds = ensure_demos(env, path, cfg.demos, seed=cfg.seed, env_kwargs=env_kwargs, num_envs=1)
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
     tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, obs_noise=cfg.obs_noise, seed=cfg.seed, progress=False)
     noise = f"-n{cfg.obs_noise:g}" if cfg.obs_noise else ""

@@ -34,8 +34,6 @@ class PolicySpec:
     """Head-specific options, e.g. ``{"components": 5}`` for mdn; see each head's docstring."""
 
     def __post_init__(self) -> None:
-        if isinstance(self.obs_dims, str):
-            self.obs_dims = parse_obs_dims(self.obs_dims)
         if self.chunk < 1:
             raise IlkitError(f"policy.chunk must be >= 1, got {self.chunk}")
         if self.n_obs < 1:
