@@ -15,6 +15,20 @@ Observation (float32, 6): x, y, heading (rad), speed, obstacle x - car x, obstac
 Action: steering in [-1, 1] (angular velocity = steering * max_turn). ``ForkDiscrete-v0`` bins it.
 Episode ends on collision or leaving the road (failure), on crossing the goal line (success,
 ``info["is_success"]``), or after ``max_steps`` (truncated).
+
+Two optional disturbances, each the probability that an episode gets one (``info["perturbation"]``
+names it once it has happened):
+
+- ``gust``: a lateral push of ``GUST_SIZE`` back toward the obstacle's line, landing once the car is
+  ``GUST_AT`` to one side of that line, still before the obstacle. The start is nearer the line than
+  that, so the gust lands only after the car has committed to a side (the scripted expert swerves at
+  ``ForkExpert.DECIDE``), a few steps into the swerve, in the middle of whatever chunk a policy is
+  executing then; it never pushes the car across the line (the push is smaller than the offset). A
+  closed-loop driver sees it and steers around; an open-loop chunk planned before it keeps its old
+  course, shifted toward the obstacle.
+- ``perturb``: at a random step 15-35 (before the decision), a lateral push of the car or a moved
+  obstacle (0.4-0.7 either way). It changes the state the decision is taken from, so it also measures
+  how a policy copes off the demos' distribution, not only how an executor reacts.
 """
 
 from __future__ import annotations
@@ -33,20 +47,25 @@ SPEED = 1.0
 DT = 0.1
 MAX_TURN = 1.5  # rad/s at |steering| = 1
 MAX_STEPS = 200
+GUST_AT = (0.5, 0.6)  # lateral offset from the obstacle's line at which a gust lands (drawn per episode)
+GUST_SIZE = (0.4, 0.5)  # lateral push back toward that line (drawn per episode)
 
 
 class ForkEnv(gym.Env):
-    """Continuous-steering fork road. ``perturb`` is the probability of one mid-episode disturbance."""
+    """Continuous-steering fork road. ``gust`` and ``perturb`` are probabilities of one disturbance (see above)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(1 / DT)}
 
-    def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS) -> None:
+    def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS,
+                 gust: float = 0.0) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
-        if not 0.0 <= perturb <= 1.0:
-            raise ValueError(f"perturb must be a probability in [0, 1], got {perturb}")
+        for name, v in (("perturb", perturb), ("gust", gust)):
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {v}")
         self.render_mode = render_mode
         self.perturb = float(perturb)
+        self.gust = float(gust)
         self.max_steps = int(max_steps)
         high = np.array([ROAD_HALF_WIDTH + 1, LENGTH + 2, np.pi, 2 * SPEED, 2 * ROAD_HALF_WIDTH + 2, LENGTH + 2], np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
@@ -58,6 +77,8 @@ class ForkEnv(gym.Env):
         self._passed_side: str | None = None
         self._perturb_step = -1
         self._perturbation: str | None = None
+        self._gust_at: float | None = None
+        self._gust_size = 0.0
 
     # ---- gymnasium API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -74,6 +95,11 @@ class ForkEnv(gym.Env):
         self._perturb_step = int(rng.integers(15, 35)) if happens else -1
         self._perturb_kind = "push" if rng.uniform() < 0.5 else "obstacle"
         self._perturb_size = rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 0.7)
+        self._gust_at = None
+        if self.gust > 0:  # drawn only when asked, so gust=0 leaves every other draw as it was
+            hits = rng.uniform() < self.gust
+            at, size = rng.uniform(*GUST_AT), rng.uniform(*GUST_SIZE)
+            self._gust_at, self._gust_size = (at, size) if hits else (None, 0.0)
         return self._obs(), self._info(False, False, False)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -87,6 +113,10 @@ class ForkEnv(gym.Env):
         self._steps += 1
         if self._steps == self._perturb_step:
             self._apply_perturbation()
+            x, y, th = self._state
+        if self._gust_at is not None and y < self._obstacle[1] and abs(x - self._obstacle[0]) >= self._gust_at:
+            self._state[0] += self._gust_size * np.sign(self._obstacle[0] - x)  # toward the obstacle's line
+            self._gust_at, self._perturbation = None, "gust"
             x, y, th = self._state
         if self._passed_side is None and prev_y < self._obstacle[1] <= y:
             self._passed_side = "left" if x < self._obstacle[0] else "right"
@@ -152,8 +182,9 @@ def fork_risk(obs: Any, obstacle_margin: float = 0.2, edge_margin: float = 0.3) 
 class ForkDiscreteEnv(ForkEnv):
     """Fork with steering in ``n_bins`` evenly spaced values from -1 to 1 (``Discrete(n_bins)``)."""
 
-    def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS, n_bins: int = 5) -> None:
-        super().__init__(render_mode=render_mode, perturb=perturb, max_steps=max_steps)
+    def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS, n_bins: int = 5,
+                 gust: float = 0.0) -> None:
+        super().__init__(render_mode=render_mode, perturb=perturb, max_steps=max_steps, gust=gust)
         if n_bins < 2:
             raise ValueError(f"n_bins must be >= 2, got {n_bins}")
         self.bins = np.linspace(-1.0, 1.0, n_bins)
