@@ -1,8 +1,10 @@
 """``ilkit bench chunking``: chunk length x executor, with and without mid-episode perturbations.
 
 For every env: collect expert demos once (unperturbed), train one policy per chunk length k, then
-evaluate each policy under every executor, on the same seeded episodes, with each perturbation level
-the env supports (fork: ``perturb``, a lateral push or a moved obstacle at a random step 15-35).
+evaluate each policy under every executor, on the same seeded episodes, at each perturbation level,
+given to envs that take the ``disturbance`` option (default ``gust``; fork: a lateral push that lands
+after the car has committed to a side, mid-chunk, so it separates an executor that replans from one
+that is blind to it; ``perturb`` is fork's early push or moved obstacle, before the decision).
 Rows report success, policy queries per episode, policy compute per env step (ms, queries batched over
 the envs stepped together) and smoothness = mean |a_t - a_{t-1}| within episodes.
 
@@ -24,6 +26,7 @@ DEFAULT_POLICY = "mdn"  # the expressive head that passes bench multimodal at th
 DEFAULT_CHUNKS = (1, 4, 8, 16)
 DEFAULT_EXECUTORS = ("open-loop", "receding:1", "receding:k/2", "ensemble:0.01", "blend:k/2")
 DEFAULT_PERTURB = (0.0, 1.0)  # every perturbed episode is perturbed: the effect is not halved by clean ones
+DEFAULT_DISTURBANCE = "gust"
 OPTIONAL_ENVS = ("metaworld/reach-v3",)  # included by default only where the name resolves
 COLUMNS = ["env", "perturb", "chunk", "executor", "success_rate", "queries_per_episode", "ms_per_step", "smoothness"]
 
@@ -35,7 +38,10 @@ class ChunkingConfig:
     envs: tuple[str, ...] = ()
     """ENV names; empty = fork plus each of OPTIONAL_ENVS that resolves (with a scripted expert)."""
     perturb: tuple[float, ...] = DEFAULT_PERTURB
-    """Perturbation probabilities, applied to envs that take a ``perturb`` option (others run at 0)."""
+    """Perturbation probabilities, given as the ``disturbance`` env option to envs that take it (others run at 0)."""
+    disturbance: str = DEFAULT_DISTURBANCE
+    """The env option the ``perturb`` levels set: ``gust`` (fork: a push after the decision, mid-chunk) or ``perturb``
+    (fork: an early push or moved obstacle, before the decision)."""
     chunks: tuple[int, ...] = DEFAULT_CHUNKS
     """Chunk lengths k; one policy is trained per (env, k)."""
     executors: tuple[str, ...] = DEFAULT_EXECUTORS
@@ -70,6 +76,8 @@ class ChunkingConfig:
                 raise IlkitError(f"--{name} must be >= 1, got {v}")
         if not self.chunks or any(k < 1 for k in self.chunks):
             raise IlkitError(f"--chunks must be integers >= 1, got {list(self.chunks)}")
+        if not self.disturbance.isidentifier():
+            raise IlkitError(f"disturbance {self.disturbance!r} is not an env option name: use gust or perturb")
         if any(not 0.0 <= p <= 1.0 for p in self.perturb):
             raise IlkitError(f"--perturb values are probabilities in [0, 1], got {list(self.perturb)}")
         for spec in self.executors:
@@ -95,14 +103,14 @@ def default_envs() -> tuple[str, ...]:
     return tuple(names)
 
 
-def perturb_levels(env: str, levels: Sequence[float]) -> list[float]:
-    """The requested levels if ``env`` takes a ``perturb`` option, else only 0."""
+def perturb_levels(env: str, levels: Sequence[float], disturbance: str = DEFAULT_DISTURBANCE) -> list[float]:
+    """The requested levels if ``env`` takes the ``disturbance`` option, else only 0."""
     from ilkit.envs.registry import make_env
 
     nonzero = [p for p in levels if p > 0]
     if nonzero:
         try:
-            make_env(env, perturb=nonzero[0]).close()
+            make_env(env, **{disturbance: nonzero[0]}).close()
         except (IlkitError, TypeError, ValueError):
             return [0.0]
     return sorted(set(levels))
@@ -139,7 +147,7 @@ def run_chunking(cfg: ChunkingConfig, log: Callable[[str], None] = lambda s: Non
     start = time.perf_counter()
     eval_seed = 10_000 + cfg.seed
     for env in envs:
-        levels = perturb_levels(env, cfg.perturb)
+        levels = perturb_levels(env, cfg.perturb, cfg.disturbance)
         ds = _demos(cfg, env, log)
         for k in cfg.chunks:
             tc = TrainConfig(steps=cfg.steps, seed=cfg.seed, progress=False)
@@ -151,16 +159,16 @@ def run_chunking(cfg: ChunkingConfig, log: Callable[[str], None] = lambda s: Non
             for p in levels:
                 for spec in cfg.executors:
                     report, results = evaluate_policy(policy, env, cfg.episodes, seed=eval_seed, execute=spec,
-                                                      num_envs=cfg.num_envs, env_kwargs={"perturb": p} if p > 0 else {})
+                                                      num_envs=cfg.num_envs, env_kwargs={cfg.disturbance: p} if p > 0 else {})
                     rows.append({
                         "env": env, "perturb": p, "chunk": k, "executor": spec,
                         "success_rate": report.success_rate, "queries_per_episode": report.queries_per_episode,
                         "ms_per_step": report.ms_per_step, "smoothness": smoothness([r.actions for r in results]),
                     })
                     log(f"  perturb={p} {spec:>13}: success {report.success_rate:.2f}")
-    figure = save_chunking_figure(rows, cfg.out / "chunking.png")
+    figure = save_chunking_figure(rows, cfg.out / "chunking.png", cfg.disturbance)
     summary = {"train_seconds": train_seconds, "checks": brittleness_checks(rows), "figure": str(figure),
-               "wall_seconds": time.perf_counter() - start, "policy": cfg.policy}
+               "wall_seconds": time.perf_counter() - start, "policy": cfg.policy, "disturbance": cfg.disturbance}
     return rows, summary
 
 
@@ -188,8 +196,8 @@ def brittleness_checks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return checks
 
 
-def save_chunking_figure(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Success vs chunk length, one line per executor, one panel per (env, perturb)."""
+def save_chunking_figure(rows: list[dict[str, Any]], path: Path, disturbance: str = DEFAULT_DISTURBANCE) -> Path:
+    """Success vs chunk length, one line per executor, one panel per (env, perturbation level)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -204,7 +212,7 @@ def save_chunking_figure(rows: list[dict[str, Any]], path: Path) -> Path:
             ax.plot([c for c, _ in pts], [s for _, s in pts], marker="o", lw=1.2, label=spec)
         ax.set_xscale("log", base=2)
         ax.set_xticks(sorted({r["chunk"] for r in rows}), [str(c) for c in sorted({r["chunk"] for r in rows})])
-        ax.set_title(f"{env}, perturb={p:g}", fontsize=9)
+        ax.set_title(f"{env}, {disturbance}={p:g}" if p > 0 else f"{env}, undisturbed", fontsize=9)
         ax.set_xlabel("chunk length k")
         ax.set_ylim(-0.03, 1.03)
     axes[0][0].set_ylabel("success rate")
@@ -225,5 +233,5 @@ def render_text(rows: list[dict[str, Any]], summary: dict[str, Any]) -> str:
         drops = ", ".join(f"{s} {d:+.2f}" for s, d in c["drops"].items())
         lines.append(f"{'PASS' if c['pass'] else 'FAIL'}  open-loop brittleness, {c['env']} k={c['chunk']} "
                      f"perturb={c['perturb']:g}: success drop {drops} (open loop should drop more than receding)")
-    lines.append(f"policy {summary['policy']}; figure: {summary['figure']}; {summary['wall_seconds']:.0f}s in all")
+    lines.append(f"policy {summary['policy']}; perturb levels set env option {summary['disturbance']}; figure: {summary['figure']}; {summary['wall_seconds']:.0f}s in all")
     return "\n".join(lines)
