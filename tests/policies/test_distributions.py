@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 from torch import distributions as D
@@ -41,6 +43,31 @@ def test_mdn_log_prob_matches_torch():
     comp2 = D.Independent(D.Normal(mean[:, :, :2].flatten(2), scale[:, :, :2].flatten(2)), 1)
     expected2 = D.MixtureSameFamily(D.Categorical(logits=logits), comp2).log_prob(a[:, :2].flatten(1))
     assert torch.allclose(head.log_prob(f, a, pad), expected2, atol=1e-4)
+
+
+def two_sided_mdn(first_step_scale: float, **options) -> MDNHead:
+    """K=2 over a 4-step chunk: full left or full right, equally likely, the first step uncertain."""
+    head = MDNHead(1, 1, 4, components=2, **options)
+    mean = torch.tensor([[-1.0] * 4, [1.0] * 4])
+    raw_scale = torch.full((2, 4), -20.0)  # softplus -> ~0: the scale is min_scale
+    raw_scale[:, 0] = math.log(math.expm1(first_step_scale))
+    bias = torch.cat([torch.zeros(2), torch.stack([mean, raw_scale], -1).flatten()])
+    with torch.no_grad():
+        head.out.weight.zero_()
+        head.out.bias.copy_(bias)
+    return head
+
+
+def test_mdn_draws_are_component_means_unless_noise_is_asked():
+    # At the Fork's split: two modes of full steering. A draw picks a side and returns its mean chunk,
+    # so the first steps form two peaks with nothing between; the scale's noise would fill the middle.
+    g = torch.Generator().manual_seed(0)
+    s = two_sided_mdn(0.4).sample(torch.zeros(1, 1), 2000, generator=g)[0]  # (n, k, Da)
+    assert set(s[:, :, 0].flatten().tolist()) == {-1.0, 1.0}
+    assert 0.45 < (s[:, 0, 0] < 0).float().mean().item() < 0.55
+    assert torch.all(s[:, :, 0] == s[:, :1, 0])  # one side for the whole chunk
+    noisy = two_sided_mdn(0.4, sample_noise=True).sample(torch.zeros(1, 1), 2000, generator=g)[0, :, 0, 0]
+    assert (noisy.abs() < 0.6).float().mean().item() > 0.1  # the band the noise-free draw avoids
 
 
 def test_mdn_scales_respect_the_minimum():

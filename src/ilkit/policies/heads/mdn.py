@@ -3,6 +3,14 @@
 Each of K components is a diagonal Gaussian over the full chunk (k steps x Da dims), so one component
 is one coherent trajectory: a draw commits to a mode for the whole chunk instead of mixing modes step
 by step. Trained by the mixture's negative log-likelihood (log-sum-exp over components).
+
+A draw picks a component by its weight and returns that component's mean chunk. The modes live in the
+components; a component's scales are what its mean does not explain (the expert's noise, and the step or
+two by which the same swerve starts earlier or later), and drawing them adds independent noise to each
+step, white across the chunk: it jitters a chunk that should be smooth and smears a decision the
+weights have already taken (at the Fork's split, a first-step scale of about a third of the mode
+distance turns two peaks into a band). ``sample_noise=True`` draws the full density instead, for
+measuring it.
 """
 
 from __future__ import annotations
@@ -31,12 +39,12 @@ def mixture_log_prob(logits: torch.Tensor, mean: torch.Tensor, scale: torch.Tens
 
 class MDNHead(Head):
     """Options: ``components`` (K, default 5), ``min_scale`` (default 0.01, normalized units),
-    ``sample_noise`` (default True; False returns the drawn component's mean)."""
+    ``sample_noise`` (default False: a draw is the drawn component's mean; True adds its Gaussian noise)."""
 
     name = "mdn"
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None,
-                 components: int = 5, min_scale: float = 0.01, sample_noise: bool = True) -> None:
+                 components: int = 5, min_scale: float = 0.01, sample_noise: bool = False) -> None:
         super().__init__(feature_dim, action_dim, chunk, choices)
         check_option(self.name, "components", components, isinstance(components, int) and components >= 1, "use an integer >= 1")
         check_option(self.name, "min_scale", min_scale, float(min_scale) > 0, "use a number > 0")
