@@ -9,17 +9,20 @@ import sys
 import numpy as np
 import pytest
 
-from ilkit.bench.multimodal import MultimodalConfig, check_targets, decision_point, run_multimodal
+from ilkit.bench.multimodal import MultimodalConfig, check_targets, run_multimodal
 from ilkit.envs.experts import ForkExpert
 from ilkit.errors import IlkitError
+from ilkit.eval.plots import fork_decision_actions, fork_decision_state
 
 KEYS = {"policy", "env", "success_rate", "collision_rate", "left_fraction", "right_fraction", "ms_per_decision",
         "train_seconds", "params", "head_kwargs"}
 
 
-def test_decision_point_is_where_the_expert_swerves(fork_dataset):
-    state, actions = decision_point(fork_dataset)
-    assert state.shape == (6,) and 1.3 < state[5] <= ForkExpert.DECIDE
+def test_decision_state_is_where_the_expert_swerves(fork_dataset):
+    state = fork_decision_state()
+    assert state.shape == (6,) and ForkExpert.DECIDE - 0.1 < state[5] < ForkExpert.DECIDE
+    assert state[0] == state[2] == state[4] == 0.0  # centre line, straight, obstacle dead ahead: no side favoured
+    actions = fork_decision_actions(fork_dataset)
     assert len(actions) == len(fork_dataset)
     assert np.all(np.abs(actions) > 0.8)  # full steering, one way or the other
     assert (actions < 0).any() and (actions > 0).any()

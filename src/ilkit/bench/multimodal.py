@@ -5,7 +5,8 @@ hold two actions (full left, full right) for one state. A head that averages the
 obstacle; a head that can represent both must also *commit* to one within a step, because the expert
 leaves no time for hesitation. Per head this reports success, collision, the left/right split of the
 successes, train wall time, inference time per decision (batch 1, median) and parameter count, and
-draws 1,000 sampled steering actions at the expert's decision point beside the demos' actions there.
+draws 1,000 sampled first steering actions at the decision state (``fork_decision_state``) beside the
+demos' actions at their own swerve.
 """
 
 from __future__ import annotations
@@ -22,12 +23,10 @@ import torch
 
 from ilkit.algos import TrainConfig, train_on_dataset
 from ilkit.algos.bc import check_settings
-from ilkit.collect import collect
-from ilkit.data import Dataset
-from ilkit.envs.experts import ForkExpert
+from ilkit.collect import collected
 from ilkit.errors import IlkitError
 from ilkit.eval import evaluate_expert, evaluate_policy
-from ilkit.eval.plots import save_action_histograms, save_fork_rollouts
+from ilkit.eval.plots import DISCRETE_STEERING, fork_decision_actions, fork_decision_state, save_action_histograms, save_fork_rollouts
 from ilkit.eval.report import fmt, table
 from ilkit.policies import HEADS, Policy
 
@@ -36,7 +35,6 @@ DISCRETE = ("categorical",)
 TARGET_HEADS = ("mdn", "ar", "diffusion", "flow")
 COLUMNS = ["policy", "env", "success_rate", "collision_rate", "left_fraction", "right_fraction", "ms_per_decision",
            "train_seconds", "params"]
-DISCRETE_STEERING = np.linspace(-1.0, 1.0, 5)  # ForkDiscrete-v0's default bins
 
 
 @dataclass
@@ -84,31 +82,6 @@ class MultimodalConfig:
                 raise IlkitError(f"bench multimodal: {e}") from None
 
 
-def dataset(out: Path, env: str, demos: int) -> Dataset:
-    """The bench's demos for ``env``, collected once into ``out`` (seeds 0..demos-1) and reused."""
-    root = out / f"{env}-demos"
-    ds = Dataset(root) if (root / "meta" / "info.json").exists() else None
-    if ds is None or len(ds) < demos:
-        collect(env, root, demos - (len(ds) if ds else 0), seed=len(ds or []))
-        ds = Dataset(root)
-    return ds
-
-
-def decision_point(ds: Dataset) -> tuple[np.ndarray, np.ndarray]:
-    """The fork state (first episode's first step within ``ForkExpert.DECIDE`` of the obstacle) and the
-    demos' steering at that same point of every episode (raw actions; discrete ones as steering values)."""
-    steps = ds.load_steps()
-    dy = steps.obs[:, 5]
-    state, actions = None, []
-    for e in range(len(steps.metas)):
-        idx = np.arange(steps.starts[e], steps.ends[e] + 1)
-        first = idx[np.argmax(dy[idx] <= ForkExpert.DECIDE)]
-        state = steps.obs[first] if state is None else state
-        a = steps.action[first].reshape(-1)[0]
-        actions.append(DISCRETE_STEERING[int(a)] if ds.info.action.discrete else float(a))
-    return np.asarray(state, np.float32), np.asarray(actions)
-
-
 def ms_per_decision(policy: Policy, obs: np.ndarray, repeats: int = 50) -> float:
     """Median wall time of one decision (a fresh chunk query, batch of one) through a Controller."""
     from ilkit.execute.controller import Controller
@@ -133,7 +106,8 @@ def run_multimodal(out: str | Path, cfg: MultimodalConfig, log=print) -> dict[st
     rows: list[dict[str, Any]] = []
     panels: dict[str, Any] = {}
     samples: dict[str, np.ndarray] = {}
-    fork_state, demo_actions = decision_point(dataset(out, "fork", cfg.demos))
+    state = fork_decision_state()  # the same observation on fork and fork-discrete
+    demo_actions = fork_decision_actions(collected("fork", out / "fork-demos", cfg.demos))
     expert, expert_eps = evaluate_expert("fork", cfg.episodes, seed=eval_seed)
     rows.append({"policy": "expert", "env": "fork", "success_rate": expert.success_rate, "collision_rate": expert.collision_rate,
                  "left_fraction": expert.left_fraction, "right_fraction": expert.right_fraction, "ms_per_decision": None,
@@ -141,8 +115,7 @@ def run_multimodal(out: str | Path, cfg: MultimodalConfig, log=print) -> dict[st
     panels["expert"] = expert_eps[:50]
     for name in cfg.heads:
         env = "fork-discrete" if HEADS[name].discrete else "fork"
-        ds = dataset(out, env, cfg.demos)
-        state = decision_point(ds)[0] if env != "fork" else fork_state
+        ds = collected(env, out / f"{env}-demos", cfg.demos)
         log(f"[multimodal] {name} on {env}: training {cfg.steps} steps ...")
         kwargs = cfg.head_kwargs.get(name, {})
         policy, res = train_on_dataset(ds, name, tcfg, out / f"run-{name}", chunk=cfg.chunk, hidden=cfg.hidden,

@@ -117,3 +117,15 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
     if kept < episodes:
         raise IlkitError(f"collect {env_name}: kept only {kept} of {episodes} episodes after {attempts} attempts (try --keep all)")
     return CollectReport(kept=kept, attempts=attempts, successes=successes, dataset=Path(out))
+
+
+def collected(env_name: str, root: str | Path, episodes: int) -> Dataset:
+    """Dataset ``root`` holding at least ``episodes`` expert episodes of ``env_name`` (seeds 0..), collecting
+    only the missing ones, so a rerun into the same folder reuses what an earlier run recorded."""
+    root = Path(root)
+    ds = Dataset(root) if (root / "meta" / "info.json").exists() else None
+    have = len(ds) if ds is not None else 0
+    if have < episodes:
+        collect(env_name, root, episodes - have, seed=have)
+        ds = Dataset(root)
+    return ds

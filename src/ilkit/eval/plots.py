@@ -1,4 +1,4 @@
-"""Figures: rollouts drawn over the Fork scene, and sampled-action histograms."""
+"""Figures: rollouts drawn over the Fork scene, and sampled-action histograms at the Fork's decision state."""
 
 from __future__ import annotations
 
@@ -11,8 +11,38 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ilkit.data import Dataset  # noqa: E402
 from ilkit.envs import fork  # noqa: E402
+from ilkit.envs.experts import ForkExpert  # noqa: E402
 from ilkit.rollout.runner import EpisodeResult  # noqa: E402
+
+DISCRETE_STEERING = np.linspace(-1.0, 1.0, 5)  # ForkDiscrete-v0's default bins
+
+
+def fork_decision_state() -> np.ndarray:
+    """The observation where the Fork demos split: on the centre line, heading straight at the obstacle,
+    half a step inside ``ForkExpert.DECIDE``.
+
+    The expert swerves (full steering, left or right) on the first step that starts within ``DECIDE`` of
+    the obstacle, and the car covers ``SPEED * DT`` per step, so that step starts at a distance in
+    ``(DECIDE - SPEED * DT, DECIDE]``; this state is the middle of it. It is symmetric and no demo's own
+    state, so a policy's answer here is its answer to the split, not its memory of one episode's side.
+    """
+    dy = ForkExpert.DECIDE - 0.5 * fork.SPEED * fork.DT
+    return np.array([0.0, 5.0 - dy, 0.0, fork.SPEED, 0.0, dy], np.float32)
+
+
+def fork_decision_actions(ds: Dataset) -> np.ndarray:
+    """Every demo's steering on its first step within ``ForkExpert.DECIDE`` of the obstacle (its swerve):
+    (episodes,) raw steering, discrete actions as their steering values."""
+    steps = ds.load_steps()
+    dy = steps.obs[:, 5]
+    actions = []
+    for e in range(len(steps.metas)):
+        idx = np.arange(steps.starts[e], steps.ends[e] + 1)
+        a = steps.action[idx[np.argmax(dy[idx] <= ForkExpert.DECIDE)]].reshape(-1)[0]
+        actions.append(DISCRETE_STEERING[int(a)] if ds.info.action.discrete else float(a))
+    return np.asarray(actions)
 
 
 def _outcome_color(r: EpisodeResult) -> str:
