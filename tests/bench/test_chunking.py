@@ -19,9 +19,12 @@ def test_smoothness_is_mean_absolute_step_change_within_episodes():
     assert smoothness([np.array([[0.0, 0.0], [1.0, 3.0]])]) == pytest.approx(2.0)  # mean over dims
 
 
-def test_perturb_levels_only_for_envs_with_a_perturb_option():
-    assert perturb_levels("fork", (0.0, 0.5)) == [0.0, 0.5]
+def test_perturb_levels_only_for_envs_with_the_disturbance_option():
+    assert perturb_levels("fork", (0.0, 0.5)) == [0.0, 0.5]  # gust, the default
+    assert perturb_levels("fork", (0.0, 0.5), "perturb") == [0.0, 0.5]
+    assert perturb_levels("fork", (0.0, 0.5), "nope") == [0.0]
     assert perturb_levels("CartPole-v1", (0.0, 0.5)) == [0.0]
+    assert ChunkingConfig().disturbance == "gust"
 
 
 def test_default_envs_include_metaworld_only_when_it_resolves(monkeypatch):
@@ -51,6 +54,7 @@ def test_brittleness_check_compares_drops_under_perturbation():
     ({"perturb": (1.5,)}, "--perturb values are probabilities"),
     ({"executors": ("receding:9",), "chunks": (4,)}, "receding:9 needs 1 <= M <= chunk"),
     ({"chunks": (0,)}, "--chunks must be integers >= 1"),
+    ({"disturbance": "gust=1"}, "not an env option name"),
 ])
 def test_config_validation(kwargs, message):
     with pytest.raises(IlkitError, match=message):

@@ -110,6 +110,46 @@ def test_render_and_perturbation():
     assert seen in ("push", "obstacle")
 
 
+def drive_expert(seed: int, **env_kwargs):
+    """The scripted expert through one episode: (info at the end, x before and after each step, obstacle x)."""
+    env = make_env("fork", **env_kwargs)
+    expert = make_expert("fork", env)
+    expert.reset(seed=seed)
+    obs, _ = env.reset(seed=10_000 + seed)
+    xs = []
+    for _ in range(200):
+        before = float(obs[0])
+        obs, _, term, trunc, info = env.step(expert.act(obs))
+        xs.append((before, float(obs[0]), float(obs[5])))
+        if term or trunc:
+            break
+    return info, xs, float(env.unwrapped.obstacle[0])
+
+
+def test_gust_lands_after_the_decision_toward_the_obstacle_and_the_expert_recovers():
+    from ilkit.envs.experts import ForkExpert
+
+    successes = 0
+    for seed in range(20):
+        info, xs, ox = drive_expert(seed, gust=1.0)
+        assert info["perturbation"] == "gust"
+        # the step with the gust: a lateral jump far larger than one step's travel (SPEED * DT = 0.1)
+        (t,) = [i for i, (a, b, _) in enumerate(xs) if abs(b - a) > 0.2]
+        before, after, dy = xs[t]
+        assert 0 < dy < ForkExpert.DECIDE  # after the expert has swerved, before the obstacle
+        assert abs(after - ox) < abs(before - ox) and (after - ox) * (before - ox) > 0  # toward the line, not across
+        successes += info["is_success"]
+    assert successes >= 19  # the closed-loop expert steers around it
+    clean, _, _ = drive_expert(3)
+    assert clean["perturbation"] is None  # gust=0 (the default): no gust
+
+
+def test_gust_zero_leaves_episodes_as_they_were():
+    np.testing.assert_array_equal(np.array(drive_expert(4, gust=0.0)[1]), np.array(drive_expert(4)[1]))
+    with pytest.raises(IlkitError, match="gust must be a probability"):
+        make_env("fork", gust=1.5)
+
+
 def test_unknown_env_is_one_line():
     with pytest.raises(IlkitError, match="unknown env 'nope'"):
         make_env("nope")
