@@ -8,9 +8,8 @@ A draw picks a component by its weight and returns that component's mean chunk. 
 components; a component's scales are what its mean does not explain (the expert's noise, and the step or
 two by which the same swerve starts earlier or later), and drawing them adds independent noise to each
 step, white across the chunk: it jitters a chunk that should be smooth and smears a decision the
-weights have already taken (at the Fork's split, a first-step scale of about a third of the mode
-distance turns two peaks into a band). ``sample_noise=True`` draws the full density instead, for
-measuring it.
+weights have already taken (where a step's scale is a sizeable part of the distance between the modes,
+as on the Fork's swerve step, two peaks become one band). ``sample_noise=True`` draws the full density.
 """
 
 from __future__ import annotations
