@@ -95,3 +95,12 @@ def test_old_gate_flags_need_a_gate_and_old_queries_map_to_parts(caplog):
     assert translate_legacy(["fork", "--query", "novelty:0.5"], "dagger", set()) == [
         "fork", "--set", "query.kind=novelty", "--set", "query.threshold=0.5"]
     assert translate_legacy(["--perturb", "0,1"], "bench chunking", set()) == ["--set", "perturb=[0,1]"]
+
+
+def test_a_config_with_paths_saves_and_reloads(tmp_path):
+    from ilkit.bench.chunking import ChunkingConfig
+
+    cfg = load(ChunkingConfig, None, [f"out={tmp_path / 'c'}", "chunks=[1, 4]", "envs=[fork]"])
+    save(cfg, tmp_path / "bench.json")
+    back = load(ChunkingConfig, tmp_path / "bench.json")
+    assert back == cfg and back.out == tmp_path / "c" and back.chunks == (1, 4)

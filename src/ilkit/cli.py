@@ -17,7 +17,7 @@ from typing import Optional
 import typer
 
 from ilkit.cli_bench import bench_app
-from ilkit.cli_common import ConfigFile, EnvKwargs, JsonOut, SetItems, check_plot_path, resolve, translate_legacy
+from ilkit.cli_common import ConfigFile, EnvKwargs, JsonOut, LegacyCommand, SetItems, check_plot_path, resolve
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
 
@@ -26,7 +26,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 app.add_typer(bench_app, name="bench")
 
 
-@app.command()
+@app.command(cls=LegacyCommand)
 def collect(
     env: str = typer.Argument(..., help="ENV name: fork, fork-discrete, metaworld/<task>, lunarlander, ... or a Gymnasium id."),
     out: Path = typer.Option(..., "--out", help="Dataset directory (created, or appended to if it exists)."),
@@ -52,7 +52,7 @@ def collect(
     _out(obj, json_out, f"collected {rep.kept} episodes into {rep.dataset} ({rep.attempts} attempts, {rep.successes} successful)")
 
 
-@app.command()
+@app.command(cls=LegacyCommand)
 def info(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
     verify: bool = typer.Option(False, "--verify", help="Also read every episode's parquet file and check it "
@@ -73,7 +73,7 @@ def info(
     _out(s, json_out, "\n".join(lines))
 
 
-@app.command()
+@app.command(cls=LegacyCommand)
 def train(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
     out: Path = typer.Option(..., "--out", help="Run directory for the checkpoint, metrics.csv and train.json."),
@@ -111,7 +111,7 @@ def train(
     _out(obj, json_out, f"trained {p.head} for {cfg.train.steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
 
 
-@app.command("eval")
+@app.command("eval", cls=LegacyCommand)
 def eval_cmd(
     run: Optional[Path] = typer.Argument(None, help="Run directory of a trained policy (omit with --expert)."),
     env: Optional[str] = typer.Option(None, "--env", help="ENV name (default: the policy's training env)."),
@@ -183,7 +183,7 @@ def eval_cmd(
     _out(row, json_out, table([row], cols) + failed_line(report.failed_seeds, report.episodes))
 
 
-@app.command()
+@app.command(cls=LegacyCommand)
 def dagger(
     env: Optional[str] = typer.Argument(None, help="ENV name (omit with --resume: the run's own env)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run directory (created); dagger.json there holds the resolved config."),
@@ -245,7 +245,7 @@ class DemoConfig:
     """Training seed."""
 
 
-@app.command()
+@app.command(cls=LegacyCommand)
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="Where the dataset, runs and figures go."),
     demos: Optional[int] = typer.Option(None, "--demos", help="Expert episodes to collect (default 100)."),
@@ -270,10 +270,7 @@ def main() -> None:
     """Console entry point: IlkitError and bad paths become one line on stderr naming the command, exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
-        argv = sys.argv[1:]
-        command = _command_path(argv)
-        rc = app(args=translate_legacy(argv, command.removeprefix("ilkit").strip(), _options_of(command)), prog_name="ilkit",
-                 standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message
+        rc = app(prog_name="ilkit", standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message  # usage errors come back as exceptions, not typer's boxed message
     except IlkitError as e:
         typer.echo(_error_line(_command_path(sys.argv[1:]), str(e)), err=True)
         sys.exit(2)
@@ -303,14 +300,6 @@ def _command_path(args: list[str]) -> str:
             break
         path.append(arg)
     return " ".join(path)
-
-
-def _options_of(command: str) -> set[str]:
-    """The option names the (sub)command ``command`` (``ilkit bench suite``) has today."""
-    cmd = typer.main.get_command(app)
-    for word in command.split()[1:]:
-        cmd = cmd.commands[word]  # type: ignore[attr-defined]
-    return {name for p in getattr(cmd, "params", []) for name in (*p.opts, *p.secondary_opts)}
 
 
 def _error_line(command: str, message: str) -> str:

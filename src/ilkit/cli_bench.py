@@ -11,7 +11,7 @@ from typing import Optional
 
 import typer
 
-from ilkit.cli_common import ConfigFile, JsonOut, SetItems, check_plot_path, parse_list, resolve, resolve_data
+from ilkit.cli_common import ConfigFile, JsonOut, LegacyCommand, SetItems, check_plot_path, parse_list, resolve, resolve_data
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
 
@@ -24,7 +24,7 @@ def _names(text: Optional[str], option: str) -> Optional[list[str]]:
     return list(parse_list(text, str, option)) if text else None
 
 
-@bench_app.command("chunking")
+@bench_app.command("chunking", cls=LegacyCommand)
 def bench_chunking(
     envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
     policy: Optional[str] = typer.Option(None, "--policy", help="Head trained for every (env, k) (default mdn)."),
@@ -47,12 +47,12 @@ def bench_chunking(
 
         for name in cfg.envs:
             env_spec(name)  # unknown names fail now, not after the first env's training
-    rows, summary = run_chunking(cfg, log=lambda s: typer.echo(s, err=True))
     save(cfg, Path(cfg.out) / "bench.json")
+    rows, summary = run_chunking(cfg, log=lambda s: typer.echo(s, err=True))
     _out({"bench": "chunking", "rows": rows, **summary}, json_out, render_text(rows, summary))
 
 
-@bench_app.command("compounding")
+@bench_app.command("compounding", cls=LegacyCommand)
 def bench_compounding(
     plot: Path = typer.Option(Path("runs/bench/compounding.png"), "--plot", help="Log-log plot of cost vs T."),
     seed: Optional[int] = typer.Option(None, "--seed"),
@@ -82,7 +82,7 @@ def bench_compounding(
           "plot": str(plot)}, json_out, text)
 
 
-@bench_app.command("dagger")
+@bench_app.command("dagger", cls=LegacyCommand)
 def bench_dagger(
     envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default fork,lunarlander,metaworld/reach-v3; names that do not resolve are skipped)."),
     repeats: Optional[int] = typer.Option(None, "--repeats", help="Independent runs per curve at seeds SEED + 1000000 r; rows use their means."),
@@ -112,7 +112,7 @@ def bench_dagger(
     _out({**bench_output(cfg, rows, verdicts, skipped), "plot": str(plot)}, json_out, "\n".join(lines))
 
 
-@bench_app.command("pool")
+@bench_app.command("pool", cls=LegacyCommand)
 def bench_pool(
     files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds, or at shared seeds with other parts of the grid (a pooled output too)."),
     plot: Path = typer.Option(Path("runs/bench/dagger_pool.png"), "--plot", help="The pooled curves, as bench dagger plots them."),
@@ -131,7 +131,7 @@ def bench_pool(
     _out({**res, "plot": str(plot)}, json_out, "\n".join(lines + [f"plot {plot}"]))
 
 
-@bench_app.command("suite")
+@bench_app.command("suite", cls=LegacyCommand)
 def bench_suite(
     tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated (default: the 5 Meta-World tasks and lunarlander)."),
     demos: Optional[int] = typer.Option(None, "--demos", help="Expert demos per task (default 10)."),
@@ -150,12 +150,12 @@ def bench_suite(
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or None
     cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "demos": demos, "policy": policy, "seed": seed,
                                               "out": str(out) if out else None})
-    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
     save(cfg, Path(cfg.out) / "bench.json")
+    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
     _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
 
 
-@bench_app.command("multimodal")
+@bench_app.command("multimodal", cls=LegacyCommand)
 def bench_multimodal(
     out: Path = typer.Option(Path("runs/bench-multimodal"), "--out", help="Demos, runs, results.json and figures go here."),
     heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads (default: all continuous + categorical)."),
@@ -171,6 +171,6 @@ def bench_multimodal(
     from ilkit.config import save
 
     cfg = resolve(MultimodalConfig, config, sets, {"heads": _names(heads, "--heads"), "episodes": episodes, "seed": seed})
-    result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
     save(cfg, out / "bench.json")
+    result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
     _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))

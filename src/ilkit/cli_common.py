@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional, Sequence, TypeVar
 
 import typer
+from typer.core import TyperCommand
 
 from ilkit.errors import IlkitError
 
@@ -202,3 +203,12 @@ def typed(ctx: typer.Context, name: str) -> bool:
     """True when option ``name`` (the parameter's name) was given on the command line, not defaulted."""
     source = ctx.get_parameter_source(name)
     return source is not None and source.name == "COMMANDLINE"
+
+
+class LegacyCommand(TyperCommand):
+    """A command that accepts its old flags (``LEGACY``) for one release, rewritten as ``--set`` items."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        path = ctx.command_path.split(" ", 1)[1] if " " in ctx.command_path else ctx.command_path
+        known = {name for p in self.params for name in (*p.opts, *p.secondary_opts)}
+        return super().parse_args(ctx, translate_legacy(args, path, known))

@@ -123,8 +123,8 @@ def merge(low: dict[str, Any], high: dict[str, Any]) -> dict[str, Any]:
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
-    """A config as plain JSON-ready data (tuples become lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(cfg)))
+    """A config as plain JSON-ready data (tuples become lists, paths strings)."""
+    return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))  # paths as text
 
 
 def save(cfg: Any, path: str | Path) -> Path:

@@ -49,7 +49,9 @@ def test_bad_queries_are_one_line_errors_in_either_spelling(query, seeds, gate, 
 @pytest.mark.parametrize("query", ["disagreement:0.1", "ensemble:0.1"])
 def test_a_disagreement_query_cannot_start_from_an_init_policy(query, tmp_path, fresh_warnings):
     from ilkit.algos.dagger import DaggerConfig, DaggerRun
+    from ilkit.algos.dagger.config import QueryConfig
 
-    cfg = DaggerConfig(env="track", query=query, train_seeds=2, init_run=str(tmp_path / "init"), env_kwargs={"horizon": 15})
+    cfg = DaggerConfig(env="track", query=QueryConfig.parse(query), train_seeds=2, init_run=str(tmp_path / "init"),
+                       env_kwargs={"horizon": 15})
     with pytest.raises(IlkitError, match="round 1 asks round 0's trained policies"):
         DaggerRun(cfg, tmp_path / "run")
