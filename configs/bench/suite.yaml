@@ -2,11 +2,9 @@
 # ilkit bench suite --config configs/bench/suite.yaml --json
 tasks: [metaworld/reach-v3, metaworld/push-v3, metaworld/door-open-v3, metaworld/drawer-close-v3, metaworld/button-press-v3, lunarlander]
 demos: 10
-policy: mse
+policy: {head: mse, hidden: 256, depth: 3}
 discrete_policy: categorical
-steps: 2000
-hidden: 256
-depth: 3
+train: {steps: 2000}
 episodes: 50
 metaworld_obs: full
 seed: 0

@@ -148,7 +148,7 @@ def bench_suite(
     from ilkit.config import save
 
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or None
-    cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "demos": demos, "policy": policy, "seed": seed,
+    cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "demos": demos, "policy.head": policy, "seed": seed,
                                               "out": str(out) if out else None})
     save(cfg, Path(cfg.out) / "bench.json")
     rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)

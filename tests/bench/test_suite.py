@@ -3,9 +3,11 @@ import json
 import pytest
 from typer.testing import CliRunner
 
+from ilkit.algos.bc import TrainConfig
 from ilkit.bench.suite import METAWORLD_TASKS, SuiteConfig, run_task, targets
 from ilkit.cli import app
 from ilkit.errors import IlkitError
+from ilkit.policies.config import PolicySpec
 
 ROW_KEYS = {"env", "policy", "demos", "success_rate", "mean_return", "expert_success_rate", "expert_mean_return",
             "train_seconds", "eval_episodes"}
@@ -47,7 +49,7 @@ def test_suite_needs_a_registered_head_for_the_action_type(tmp_path):
     with pytest.raises(IlkitError, match="bench suite: unknown policy 'nope'"):  # the config refuses it, before any task runs
         SuiteConfig(tasks=["lunarlander"], discrete_policy="nope", out=str(tmp_path))
     with pytest.raises(IlkitError, match="policy 'categorical' needs discrete actions, not continuous ones"):
-        SuiteConfig(tasks=["lunarlander"], policy="categorical", out=str(tmp_path))
+        SuiteConfig(tasks=["lunarlander"], policy=PolicySpec(head="categorical"), out=str(tmp_path))
     assert not (tmp_path / "lunarlander").exists(), "nothing is collected before the check"
 
 
@@ -56,8 +58,8 @@ def test_metaworld_relative_view_collects_trains_and_evaluates_under_it(tmp_path
     from ilkit.envs.metaworld import RELATIVE_POLICY_DIMS
     from ilkit.policies.checkpoint import read_config
 
-    cfg = SuiteConfig(tasks=["metaworld/reach-v3"], demos=1, steps=5, episodes=1, hidden=16, depth=1,
-                      metaworld_obs="relative", out=str(tmp_path))
+    cfg = SuiteConfig(tasks=["metaworld/reach-v3"], demos=1, train=TrainConfig(steps=5), episodes=1,
+                      policy=PolicySpec(hidden=16, depth=1), metaworld_obs="relative", out=str(tmp_path))
     r = run_task("metaworld/reach-v3", cfg)
     assert r["observation"] == "relative" and r["expert_success_rate"] == 1.0
     demos = Dataset(tmp_path / "metaworld-reach-v3" / "demos-obs-relative")

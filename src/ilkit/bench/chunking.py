@@ -22,7 +22,7 @@ import numpy as np
 
 from ilkit.errors import IlkitError
 
-DEFAULT_POLICY = "mdn"  # the expressive head that passes bench multimodal at the lowest cost (docs/BENCHMARKS.md)
+DEFAULT_POLICY = "mdn"  # the cheapest expressive head per decision (docs/results.md, bench multimodal)
 DEFAULT_CHUNKS = (1, 4, 8, 16)
 DEFAULT_EXECUTORS = ("open-loop", "receding:1", "receding:k/2", "temporal:0.01", "blend:k/2")
 DEFAULT_PERTURB = (0.0, 1.0)  # every perturbed episode is perturbed: the effect is not halved by clean ones

@@ -35,7 +35,7 @@ TARGET_BC, TARGET_DAGGER = 1.6, 1.3
 
 @dataclass
 class CompoundingConfig:
-    """Sizes of the sweep (defaults are what docs/BENCHMARKS.md reports)."""
+    """Sizes of the sweep (``configs/bench/compounding.yaml`` holds the published figure's)."""
 
     horizons: Sequence[int] = (25, 50, 100, 200, 400)
     episodes: int = 16

@@ -11,7 +11,7 @@ training wall time. Targets (from the issue), printed as pass/fail:
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,7 @@ from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval import evaluate_expert, evaluate_policy
 from ilkit.eval.report import table
+from ilkit.policies.config import PolicySpec
 
 METAWORLD_TASKS = ["metaworld/reach-v3", "metaworld/push-v3", "metaworld/door-open-v3",
                    "metaworld/drawer-close-v3", "metaworld/button-press-v3"]
@@ -41,6 +42,10 @@ LUNAR_TARGET_DEMOS = 50
 METAWORLD_OBS = ("full", "relative")
 
 
+def _suite_train() -> TrainConfig:
+    return TrainConfig(steps=2000, progress=False)
+
+
 @dataclass
 class SuiteConfig:
     """What one ``ilkit bench suite`` run does (the training recipe is the same for every task)."""
@@ -49,48 +54,39 @@ class SuiteConfig:
     """ENV names to run."""
     demos: int = 10
     """Expert demos per task."""
-    policy: str = "mse"
-    """Head for tasks with continuous actions (any name in the head registry)."""
+    policy: PolicySpec = field(default_factory=PolicySpec)
+    """The policy of tasks with continuous actions; ``policy.head`` is replaced by ``discrete_policy`` on
+    discrete ones (its other fields apply to both)."""
     discrete_policy: str = "categorical"
     """Head for tasks with discrete actions (lunarlander)."""
-    steps: int = 2000
-    """Training steps per task."""
-    batch_size: int = 256
-    chunk: int = 1
-    """Actions per prediction (k)."""
-    n_obs: int = 1
-    """Observation history length."""
-    hidden: int = 256
-    depth: int = 3
-    lr: float = 1e-3
-    obs_noise: float = 0.0
-    """Std of the Gaussian noise added to normalized observations in training (augmentation; 0 = off)."""
+    train: TrainConfig = field(default_factory=_suite_train)
+    """Optimisation of every task's policy (its seed is ``seed``)."""
     metaworld_obs: str = "full"
     """What Meta-World policies read: ``full`` (the 39 numbers) or ``relative`` (the env's ``obs=relative``
     offsets, gripper and object orientation only: ``metaworld.RELATIVE_POLICY_DIMS``). Experts read the 39."""
     execute: str | None = None
-    """Executor for evaluation (default: the policy's own, open-loop)."""
+    """Executor for evaluation (default: the policy's own, ``policy.execute``)."""
     episodes: int = 50
     """Evaluation episodes per task (policy and expert, seeds 1000..)."""
     num_envs: int = 1
     """Envs run in parallel during evaluation (one process each when > 1)."""
     seed: int = 0
     ensemble: int = 1
-    """Policies per task, trained from seeds seed..seed+N-1 and acting as one (``ilkit train --ensemble``)."""
+    """Policies per task, trained from seeds seed..seed+N-1 and acting as one (``ilkit train``'s ``ensemble.members``)."""
     out: str = "runs/bench-suite"
     """Where demos and checkpoints go (demos are reused when a directory already holds enough)."""
 
     def __post_init__(self) -> None:
-        if self.demos < 1 or self.episodes < 1 or self.steps < 1 or self.num_envs < 1 or self.ensemble < 1:
-            raise IlkitError("--demos, --episodes, --steps, --num-envs and --ensemble must be >= 1")
+        if self.demos < 1 or self.episodes < 1 or self.num_envs < 1 or self.ensemble < 1:
+            raise IlkitError("demos, episodes, num_envs and ensemble must be >= 1")
         check_metaworld_obs(self.metaworld_obs)
-        shape = dict(chunk=self.chunk, n_obs=self.n_obs, hidden=self.hidden, depth=self.depth)
+        p = self.policy
+        shape = dict(chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth, head_kwargs=p.head_kwargs)
         try:
-            check_settings(self.policy, discrete=False, execute=self.execute, **shape)
-            check_settings(self.discrete_policy, discrete=True, execute=self.execute, **shape)
-            TrainConfig(steps=self.steps, batch_size=self.batch_size, lr=self.lr, obs_noise=self.obs_noise)
+            check_settings(p.head, discrete=False, execute=self.execute or p.execute, **shape)
+            check_settings(self.discrete_policy, discrete=True, execute=self.execute or p.execute, **shape)
         except IlkitError as e:
-            raise IlkitError(f"bench suite: {e} (--policy is for continuous-action tasks, --discrete-policy for discrete ones)"
+            raise IlkitError(f"bench suite: {e} (policy.head is for continuous-action tasks, discrete_policy for discrete ones)"
                              if "actions, not" in str(e) else f"bench suite: {e}") from None
 
 
@@ -118,7 +114,7 @@ def _head_for(env: str, cfg: SuiteConfig) -> str:
     probe = make_env(env)
     discrete = isinstance(probe.action_space, gym.spaces.Discrete)
     probe.close()
-    return cfg.discrete_policy if discrete else cfg.policy
+    return cfg.discrete_policy if discrete else cfg.policy.head
 
 
 def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
@@ -129,16 +125,17 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     path = root / ("demos" + "".join(f"-{k}-{v}" for k, v in sorted(env_kwargs.items())))  # kept, topped up by later runs
     ds = ensure_demos(env, path, cfg.demos, seed=cfg.seed, env_kwargs=env_kwargs, num_envs=1)
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
-    tcfg = TrainConfig(steps=cfg.steps, batch_size=cfg.batch_size, lr=cfg.lr, obs_noise=cfg.obs_noise, seed=cfg.seed, progress=False)
-    noise = f"-n{cfg.obs_noise:g}" if cfg.obs_noise else ""
+    tcfg = replace(cfg.train, seed=cfg.seed, progress=False)
+    p = cfg.policy
+    noise = f"-n{tcfg.obs_noise:g}" if tcfg.obs_noise else ""
     members = f"-e{cfg.ensemble}" if cfg.ensemble > 1 else ""
     view = "-relative" if obs_dims is not None else ""
-    run_dir = root / f"run-{head}-d{cfg.demos}-k{cfg.chunk}-o{cfg.n_obs}-w{cfg.hidden}x{cfg.depth}-s{cfg.steps}{noise}{members}{view}"
-    shape = dict(episodes=episodes, chunk=cfg.chunk, n_obs=cfg.n_obs, hidden=cfg.hidden, depth=cfg.depth, obs_dims=obs_dims)
+    run_dir = root / f"run-{head}-d{cfg.demos}-k{p.chunk}-o{p.n_obs}-w{p.hidden}x{p.depth}-s{tcfg.steps}{noise}{members}{view}"
+    shape = {**{k: v for k, v in asdict(p).items() if k != "head"}, "obs_dims": obs_dims}
     if cfg.ensemble > 1:
-        policy, res = train_ensemble(ds, head, tcfg, cfg.ensemble, run_dir, **shape)
+        policy, res = train_ensemble(ds, head, tcfg, cfg.ensemble, run_dir, episodes=episodes, **shape)
     else:
-        policy, res = train_on_dataset(ds, head, tcfg, run_dir, **shape)
+        policy, res = train_on_dataset(ds, head, tcfg, run_dir, episodes=episodes, **shape)
     start = time.perf_counter()
     eval_seed = 1000 + cfg.seed
     parallel = cfg.num_envs > 1
@@ -152,8 +149,8 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
         "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return,
         "return_ratio": report.mean_return / expert.mean_return if expert.mean_return else None,
         "train_seconds": res.seconds, "eval_episodes": report.episodes,
-        "train_steps": cfg.steps, "ensemble": cfg.ensemble, "obs_noise": cfg.obs_noise,
-        "observation": "relative" if obs_dims is not None else "full", "chunk": cfg.chunk, "n_obs": cfg.n_obs, "hidden": cfg.hidden, "depth": cfg.depth,
+        "train_steps": tcfg.steps, "ensemble": cfg.ensemble, "obs_noise": tcfg.obs_noise,
+        "observation": "relative" if obs_dims is not None else "full", "chunk": p.chunk, "n_obs": p.n_obs, "hidden": p.hidden, "depth": p.depth,
         "execute": report.execute,
         "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "eval_seconds": time.perf_counter() - start,
     }
@@ -196,7 +193,8 @@ def run_suite(cfg: SuiteConfig, log: Any = None) -> tuple[list[dict[str, Any]], 
         if log is not None:
             log(table(rows[-1:], COLUMNS))
     verdicts = targets(rows)
-    lines = [f"bench suite: {cfg.demos} demos, {cfg.steps} steps, obs noise {cfg.obs_noise:g}, chunk {cfg.chunk}, n_obs {cfg.n_obs}, "
+    p, t = cfg.policy, cfg.train
+    lines = [f"bench suite: {cfg.demos} demos, {t.steps} steps, obs noise {t.obs_noise:g}, chunk {p.chunk}, n_obs {p.n_obs}, "
              f"Meta-World observation {cfg.metaworld_obs}, "
              f"{cfg.episodes} evaluation episodes per task (seeds {1000 + cfg.seed}..)", table(rows, COLUMNS)]
     lines += [f"{v['result'].upper() if v['result'] in ('pass', 'fail') else v['result']}: {v['target']} -- measured {v['measured']}"

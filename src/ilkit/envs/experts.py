@@ -56,8 +56,7 @@ class ForkExpert:
     Its labels then stay consistent with one mode, as its own demos are: on a learner's states the label
     is a function of the state wherever the car leans, and the episode's side decides only at states
     that do not lean (a deterministic learner can fit that; random sides there average out). Its own
-    rollouts reach the swing heading straight (at most 0.020 rad away from their side over seeds 0-199
-    and 1000-1099), so no heading rule ever fires there (its demos are the same with and without them).
+    rollouts reach the swing heading straight, so the heading rules do not change its demos.
     """
 
     name = "fork-scripted"

@@ -53,13 +53,13 @@ HAND, OBJECT, GOAL = slice(0, 3), slice(4, 7), slice(36, 39)
 RELATIVE_POLICY_DIMS = (3, 7, 8, 9, 10, *range(BASE_DIM, BASE_DIM + 9))
 PREV_HAND = slice(18, 21)
 TCP_OFFSET = np.array([0.0, 0.0, -0.045])
-"""The fingertips' centre (where reach's success is measured) relative to the observed hand (measured: z -0.045, y 0-0.005)."""
+"""The fingertips' centre (where reach's success is judged) relative to the observed hand."""
 REACH_RADIUS = 0.05
 """Meta-World reach-v3's success radius around the goal."""
 STALL_SPEED = 5e-4
-"""Hand travel per step (m) under which ``ReachExpert.risk`` calls the hand stopped. The expert's slowest steps are its
-first, from rest (about 7e-4 at seed 0), and its last before success (6.3e-4 at the least on seeds 1000-1039).
-Over seeds 0-99 and 1000-1039 (6,660 expert steps) ``ReachExpert.risk`` never fires."""
+"""Hand travel per step (m) under which ``ReachExpert.risk`` calls the hand stopped: below the expert's own slowest
+steps (its first, from rest, and its last before success), so the predicate stays quiet on the expert's episodes
+(``tests/envs/test_metaworld.py`` checks it)."""
 ACTION_SCALE = 0.01
 """Meta-World's mocap travel (m) per unit of a position action (``SawyerXYZEnv.action_scale``)."""
 

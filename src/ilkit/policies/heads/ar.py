@@ -11,8 +11,7 @@ features and on every bin before it::
 The conditionals come from a masked MLP (``arch="made"``, the default; MADE, Germain et al. 2015):
 one pass gives all L of them, masks keeping token j's logits a function of the features and of tokens
 0..j-1 only; sampling takes L passes. ``arch="transformer"`` is a small causal transformer instead
-(the diagram above). On the Fork bench at the same budget MADE reached 0.98 success with 256 bins
-and the transformer 0.82-0.89, and MADE trains faster on a CPU (docs/BENCHMARKS.md).
+(the diagram above). How the two compare on Fork is in docs/results.md.
 
 A categorical per token can hold any number of modes, and conditioning on the earlier bins keeps a
 sampled chunk on one mode. Bins are uniform over the normalized range [-1, 1], or quantiles of the
@@ -20,9 +19,7 @@ training actions (``binning="quantile"``, fitted in ``fit_data`` and saved as bu
 with a temperature (``deterministic``: greedy argmax) and decodes each bin to its centre.
 
 The default temperature is 0.7, not 1: sharpening every conditional a little trims the stray tail
-draws that at 1.0 now and then flip a chunk to the other side half-way through a swerve. On the Fork
-bench over three training seeds and two sets of 100 evaluation seeds, 1.0 gave 0.90-0.99 success
-and 0.7 gave 0.95-0.99, with both sides still taken (docs/BENCHMARKS.md). ``sample`` and the
+draws that at 1.0 now and then flip a chunk to the other side half-way through a swerve. ``sample`` and the
 histograms use the same temperature; ``temperature=1`` is the unsharpened model distribution.
 """
 
