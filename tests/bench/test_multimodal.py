@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from ilkit.bench.multimodal import MultimodalConfig, check_targets, run_multimodal
+from ilkit.envs import fork
 from ilkit.envs.experts import ForkExpert
+from ilkit.envs.fork import ForkEnv
 from ilkit.errors import IlkitError
 from ilkit.eval.plots import fork_decision_actions, fork_decision_state
 
@@ -26,6 +28,13 @@ def test_decision_state_is_where_the_expert_swerves(fork_dataset):
     assert len(actions) == len(fork_dataset)
     assert np.all(np.abs(actions) > 0.8)  # full steering, one way or the other
     assert (actions < 0).any() and (actions > 0).any()
+    # The expert itself: full steering to either side at this state, straight one step earlier, so the
+    # figure shows the split, not the approach before it or a swerve already under way.
+    expert = ForkExpert(ForkEnv(), noise=0.0)
+    earlier = state + np.array([0, -1, 0, 0, 0, 1], np.float32) * fork.SPEED * fork.DT
+    for side in (-1.0, 1.0):
+        expert.side = side
+        assert expert.steering(state) == side and abs(expert.steering(earlier)) < 0.05
 
 
 def test_run_writes_rows_figures_and_results(tmp_path):

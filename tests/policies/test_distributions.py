@@ -45,16 +45,14 @@ def test_mdn_log_prob_matches_torch():
     assert torch.allclose(head.log_prob(f, a, pad), expected2, atol=1e-4)
 
 
-def two_sided_mdn(first_step_scale: float, **options) -> MDNHead:
-    """K=2 over a 4-step chunk: full left or full right, equally likely, the first step uncertain."""
+def two_sided_mdn(scale: float, **options) -> MDNHead:
+    """K=2 over a 4-step chunk: full left or full right, equally likely, each with noise ``scale``."""
     head = MDNHead(1, 1, 4, components=2, **options)
     mean = torch.tensor([[-1.0] * 4, [1.0] * 4])
-    raw_scale = torch.full((2, 4), -20.0)  # softplus -> ~0: the scale is min_scale
-    raw_scale[:, 0] = math.log(math.expm1(first_step_scale))
-    bias = torch.cat([torch.zeros(2), torch.stack([mean, raw_scale], -1).flatten()])
+    raw_scale = torch.full((2,), math.log(math.expm1(scale - head.min_scale)))
     with torch.no_grad():
         head.out.weight.zero_()
-        head.out.bias.copy_(bias)
+        head.out.bias.copy_(torch.cat([torch.zeros(2), mean.flatten(), raw_scale]))
     return head
 
 
@@ -62,12 +60,24 @@ def test_mdn_draws_are_component_means_unless_noise_is_asked():
     # At the Fork's split: two modes of full steering. A draw picks a side and returns its mean chunk,
     # so the first steps form two peaks with nothing between; the scale's noise would fill the middle.
     g = torch.Generator().manual_seed(0)
-    s = two_sided_mdn(0.4).sample(torch.zeros(1, 1), 2000, generator=g)[0]  # (n, k, Da)
+    head = two_sided_mdn(0.4)
+    assert torch.allclose(head(torch.zeros(1, 1))[2], torch.tensor(0.4))
+    s = head.sample(torch.zeros(1, 1), 2000, generator=g)[0]  # (n, k, Da)
     assert set(s[:, :, 0].flatten().tolist()) == {-1.0, 1.0}
     assert 0.45 < (s[:, 0, 0] < 0).float().mean().item() < 0.55
     assert torch.all(s[:, :, 0] == s[:, :1, 0])  # one side for the whole chunk
     noisy = two_sided_mdn(0.4, sample_noise=True).sample(torch.zeros(1, 1), 2000, generator=g)[0, :, 0, 0]
     assert (noisy.abs() < 0.6).float().mean().item() > 0.1  # the band the noise-free draw avoids
+
+
+def test_mdn_scale_is_shared_by_the_chunk_steps():
+    # A step the mean misses cannot widen its own scale and drop out of the loss: its error costs what
+    # every other step's does (the Fork's swerve step otherwise stays averaged with the step before).
+    torch.manual_seed(0)
+    head = MDNHead(6, 2, 5, components=3)
+    _, _, scale = head(torch.randn(4, 6))  # (B, K, k, Da)
+    assert torch.equal(scale, scale[:, :, :1].expand_as(scale))
+    assert not torch.equal(scale[..., 0], scale[..., 1])  # one scale per action dim
 
 
 def test_mdn_scales_respect_the_minimum():

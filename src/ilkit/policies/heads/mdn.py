@@ -1,15 +1,22 @@
 """``mdn``: a mixture density network over whole chunks.
 
-Each of K components is a diagonal Gaussian over the full chunk (k steps x Da dims), so one component
-is one coherent trajectory: a draw commits to a mode for the whole chunk instead of mixing modes step
-by step. Trained by the mixture's negative log-likelihood (log-sum-exp over components).
+Each of K components is a Gaussian over the full chunk (k steps x Da dims) with its own mean chunk and
+one scale per action dim, shared by the chunk's steps, so one component is one coherent trajectory plus
+white noise: a draw commits to a mode for the whole chunk instead of mixing modes step by step. Trained
+by the mixture's negative log-likelihood (log-sum-exp over components).
+
+Why one scale per component, not one per step: with a scale per step, a step the mean does not fit yet
+(the Fork's swerve step, where the steering jumps from 0 to full in one step) can widen its own scale
+instead, and its error then weighs 1/scale^2 less in the loss than the other steps'. The one step that
+carries the decision stops teaching the network, and each side's component ends up averaging "swerve
+now" and "swerve next step" (a first step part-way between 0 and full steering). With a shared
+scale every step's error costs the same, as in MSE within a component, so a different timing has to
+become a component of its own.
 
 A draw picks a component by its weight and returns that component's mean chunk. The modes live in the
-components; a component's scales are what its mean does not explain (the expert's noise, and the step or
-two by which the same swerve starts earlier or later), and drawing them adds independent noise to each
-step, white across the chunk: it jitters a chunk that should be smooth and smears a decision the
-weights have already taken (where a step's scale is a sizeable part of the distance between the modes,
-as on the Fork's swerve step, two peaks become one band). ``sample_noise=True`` draws the full density.
+components; the scale is what a mean does not explain (the expert's noise), and drawing it adds noise
+to each step independently: it jitters a chunk that should be smooth and smears a decision the weights
+have already taken. ``sample_noise=True`` draws the full density.
 """
 
 from __future__ import annotations
@@ -49,15 +56,16 @@ class MDNHead(Head):
         check_option(self.name, "min_scale", min_scale, float(min_scale) > 0, "use a number > 0")
         self.components, self.min_scale, self.sample_noise = components, float(min_scale), bool(sample_noise)
         self.size = chunk * action_dim
-        self.out = nn.Linear(feature_dim, components * (1 + 2 * self.size))
+        self.out = nn.Linear(feature_dim, components * (1 + self.size + action_dim))
 
     def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """features (B, F) -> logits (B, K), mean (B, K, k, Da), scale (B, K, k, Da)."""
-        B, K = features.shape[0], self.components
+        """features (B, F) -> logits (B, K), mean (B, K, k, Da), scale (B, K, k, Da) (equal over k)."""
+        B, K, k, Da = features.shape[0], self.components, self.chunk, self.action_dim
         raw = self.out(features)
         logits = raw[:, :K]
-        mean, scale = raw[:, K:].view(B, K, self.chunk, self.action_dim, 2).unbind(-1)
-        return logits, mean, nn.functional.softplus(scale) + self.min_scale
+        mean = raw[:, K:K + K * self.size].view(B, K, k, Da)
+        scale = nn.functional.softplus(raw[:, K + K * self.size:]).view(B, K, 1, Da) + self.min_scale
+        return logits, mean, scale.expand(B, K, k, Da)
 
     def log_prob(self, features: torch.Tensor, actions: torch.Tensor, is_pad: torch.Tensor | None = None) -> torch.Tensor:
         """log p(chunk | features) over the non-padded steps: (B,)."""
