@@ -5,8 +5,8 @@
   - ``disagreement:Q``: where the previous round's ``train_seeds`` policies (deterministic) disagree by
     more than Q (EnsembleDAgger-style). Disagreement is high where the learner has seen nothing, and also
     where the demonstrations themselves waver between near-equal choices, so it pays for both.
-    ``ensemble:Q`` is its old name: it still works, with a one-line deprecation warning (once per
-    process), and goes away in the next release.
+    ``ensemble:Q`` is its old name: ``QueryConfig`` still reads it, with a one-line deprecation warning,
+    until the next release.
   - ``novelty:R``: where the state is new to the learner: farther than R (Euclidean, in the driving
     policy's own normalized observation) from every state it was trained on and from every state asked
     earlier in the round. A rollout that stays near its data costs nothing; one that drifts off pays
@@ -18,7 +18,6 @@ what it asked, so the second rollout of a round does not pay again for the first
 
 from __future__ import annotations
 
-import logging
 from typing import Protocol
 
 import numpy as np
@@ -28,38 +27,8 @@ from ilkit.errors import IlkitError
 from ilkit.policies.ensemble import Ensemble
 from ilkit.policies.policy import Policy
 
-log = logging.getLogger("ilkit")
-
 QUERY_KINDS = ("disagreement", "novelty")
-DEPRECATED = {"ensemble": "disagreement"}
-"""Old query names -> their new ones (kept for one release)."""
-_warned: set[str] = set()
-
-
-def check_query(query: str, train_seeds: int, gate: str) -> tuple[str, float] | None:
-    """``--query``: ``all`` (None: label every visited state), ``disagreement:Q`` or ``novelty:R`` (the rule, by
-    its new name, and its threshold). ``disagreement`` needs ``train_seeds`` >= 2; both need plain DAgger (a
-    gated run's labels are its interventions). The old ``ensemble:Q`` gives what ``disagreement:Q`` gives,
-    after a one-line warning on the ``ilkit`` logger (once per process per spelling)."""
-    if query == "all":
-        return None
-    name, _, arg = query.partition(":")
-    if name in DEPRECATED:
-        if query not in _warned:
-            _warned.add(query)
-            log.warning("--query %r is deprecated (it is removed in the next release): use %r", query, f"{DEPRECATED[name]}:{arg}")
-        name = DEPRECATED[name]
-    try:
-        q = float(arg)
-    except ValueError:
-        q = -1.0
-    if name not in QUERY_KINDS or not q >= 0 or not np.isfinite(q):
-        raise IlkitError(f"--query {query!r}: use all, disagreement:Q with Q >= 0 or novelty:R with R >= 0")
-    if gate != "none":
-        raise IlkitError(f"--query {query}: needs --gate none (plain DAgger; a gated run's labels are its interventions)")
-    if name == "disagreement" and train_seeds < 2:
-        raise IlkitError(f"--query {query}: needs --train-seeds >= 2 (the ensemble)")
-    return name, q
+"""The query rules (``QueryConfig.kind``); the old name ``ensemble`` is read as ``disagreement`` there."""
 
 
 class Asker(Protocol):
