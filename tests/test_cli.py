@@ -113,8 +113,6 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["dagger", "fork", "--out", "/tmp/never-made", "--query", "disagreement:0.1"], "needs train_seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "disagreement:0.1"], "needs train_seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "some"], "query 'some': use all, disagreement:Q or novelty:R"),
-        (["bench", "pool", "/nonexistent/a.json"], "/nonexistent/a.json: no such file"),
-        (["bench", "pool", "/nonexistent/a.json", "--plot", "/nonexistent/p.txt"], "use a file ending in .png"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "nope"], "unknown policy 'nope'"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "categorical"], "needs discrete actions"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--execute", "bogus"], "unknown executor 'bogus'"),

@@ -91,12 +91,13 @@ def bench_dagger(
     quick: bool = typer.Option(False, "--quick", help="Tiny sizes under the file and --set (a smoke run, not a measurement)."),
     plot: Path = typer.Option(Path("runs/bench/dagger.png"), "--plot", help="Success (or return) vs expert labels, one panel per env."),
     workdir: Optional[Path] = typer.Option(None, "--workdir", help="Keep the demos and every run here, a new or empty folder (default: a temporary one)."),
-    resume: bool = typer.Option(False, "--resume", help="With --workdir: reuse an earlier bench's demos, BC points and runs there (only rounds, bc_demos, methods, samplers, refine_bc, and for repeats seed/repeats may differ)."),
+    resume: bool = typer.Option(False, "--resume", help="With --workdir: reuse an earlier bench's demos, BC points and runs there (only dagger.rounds, bc_demos, methods, samplers, and for repeats seed/repeats may differ)."),
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
     json_out: bool = JsonOut,
 ) -> None:
-    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (settings: ilkit.bench.dagger.BenchConfig)."""
+    """Success/return vs expert labels: BC with more demos, DAgger, HG-DAgger (settings: ilkit.bench.dagger.BenchConfig;
+    the runs' own under dagger.*, e.g. --set dagger.gate.tau=0.2)."""
     from ilkit.bench.dagger import BenchConfig, bench_output, run_bench, save_plot
     from ilkit.config import from_dict, to_dict
     from ilkit.eval.report import table
@@ -106,29 +107,10 @@ def bench_dagger(
     env_list = data.pop("envs", None)  # a config file may name the envs too
     cfg = from_dict(BenchConfig, data, str(config) if config else "settings")
     names = _names(envs, "--envs") or env_list or ["fork", "lunarlander", "metaworld/reach-v3"]
-    rows, verdicts, skipped = run_bench(list(names), cfg, workdir, resume=resume, jobs=jobs)
-    save_plot(rows, verdicts, plot)
-    lines = [table(rows, DAGGER_COLUMNS)] + [f"skipped {s}" for s in skipped] + [v["line"] for v in verdicts] + [f"plot {plot}"]
-    _out({**bench_output(cfg, rows, verdicts, skipped), "plot": str(plot)}, json_out, "\n".join(lines))
-
-
-@bench_app.command("pool")
-def bench_pool(
-    files: list[Path] = typer.Argument(..., metavar="FILE.json...", help="--json outputs of ilkit bench dagger at disjoint seeds, or at shared seeds with other parts of the grid (a pooled output too)."),
-    plot: Path = typer.Option(Path("runs/bench/dagger_pool.png"), "--plot", help="The pooled curves, as bench dagger plots them."),
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object last (itself a bench dagger output that can be pooled)."),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds: pool only these of the files' seeds (e.g. one seed set of a nine-seed output)."),
-) -> None:
-    """Pools bench dagger runs at disjoint seeds (or at the same seeds, each with other samplers or methods) into the rows and verdicts of one --repeats bench over all of them."""
-    from ilkit.bench.dagger import save_plot
-    from ilkit.bench.pool import pool
-    from ilkit.eval.report import table
-
-    check_plot_path(plot)
-    res = pool(files, None if seeds is None else list(parse_list(seeds, int, "--seeds")))
-    save_plot(res["rows"], res["targets"], plot)
-    lines = [table(res["rows"], DAGGER_COLUMNS), f"seeds {', '.join(map(str, res['seeds']))}"] + [v["line"] for v in res["targets"]]
-    _out({**res, "plot": str(plot)}, json_out, "\n".join(lines + [f"plot {plot}"]))
+    rows, skipped = run_bench(list(names), cfg, workdir, resume=resume, jobs=jobs)
+    save_plot(rows, plot)
+    lines = [table(rows, DAGGER_COLUMNS)] + [f"skipped {s}" for s in skipped] + [f"plot {plot}"]
+    _out({**bench_output(cfg, rows, skipped), "plot": str(plot)}, json_out, "\n".join(lines))
 
 
 @bench_app.command("suite")

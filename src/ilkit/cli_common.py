@@ -127,11 +127,12 @@ LEGACY: dict[str, Legacy] = {
     "bench chunking": {f"--{k.replace('_', '-')}": k for k in ("hidden", "depth", "num_envs", "perturb", "chunks", "executors", "demos", "steps")},
     "bench multimodal": {"--chunk": "chunk", "--demos": "demos", "--steps": "steps", "--head-kwargs": _head_kwargs},
     "bench compounding": {"--noise": "noise", "--seeds": "seeds", "--steps": "steps", "--horizons": "horizons"},
-    "bench dagger": {**{f"--{k.replace('_', '-')}": k for k in (
-        "policy", "bc_demos", "init_demos", "rounds", "per_round", "steps", "hidden", "depth", "chunk", "execute", "eval_episodes",
-        "tau", "risk", "gate_window", "recover_steps", "gate_deviation", "gate_novelty", "label_pre_steps", "metaworld_obs",
-        "rollout_steps", "methods", "beta", "query", "retrain", "finetune_steps", "train_seeds")},
-        "--samplers": _samplers, "--no-refine-bc": "refine_bc=false!", "--refine-bc": "refine_bc!"},
+    "bench dagger": {**{f"--{k.replace('_', '-')}": k for k in ("bc_demos", "init_demos", "methods", "metaworld_obs")},
+        **{f"--{k.replace('_', '-')}": f"dagger.{k}" for k in (
+            "rounds", "per_round", "eval_episodes", "rollout_steps", "beta", "retrain", "finetune_steps", "train_seeds")},
+        "--policy": "dagger.policy.head", "--steps": "dagger.train.steps", "--samplers": _samplers,
+        "--query": lambda v: [f"dagger.{s}" for s in _query(v)],
+        **{k: f"dagger.{v}" for k, v in {**_GATE, **_SHAPE, "--execute": "policy.execute"}.items() if isinstance(v, str)}},
 }
 """Per command path, the flags older ilkit took that now live in its config (one release of grace)."""
 
