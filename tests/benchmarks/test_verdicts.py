@@ -1,10 +1,10 @@
-"""Verdicts against BC's bracket, BC's bisection, and averaging runs row by row."""
+"""benchmarks/verdicts.py: verdicts against BC's bracket, BC's bisection, and averaging runs row by row."""
 
 from __future__ import annotations
 
 import pytest
 
-from ilkit.bench.verdicts import labels_to_reach, mean_rows, refine_bc, verdicts
+from verdicts import labels_to_reach, mean_rows, refine_bc, verdicts
 
 
 def row(method, sampler, labels, success, demos=None):
@@ -139,7 +139,7 @@ def test_mean_rows_average_row_by_row():
                 "mean_return": 10 * success, "expert_success_rate": 1.0, "expert_mean_return": 10.0}
     got = mean_rows([[row(100, 0.5), row(200, 1.0)], [row(101, 0.7), row(210, 0.9)]], [3, 4])
     assert [(r["expert_labels"], r["success_rate"]) for r in got] == [(100, pytest.approx(0.6)), (205, pytest.approx(0.95))]
-    expert = {"expert_success_rate": 1.0, "expert_mean_return": 10.0}  # each seed's own, kept for ilkit bench pool
+    expert = {"expert_success_rate": 1.0, "expert_mean_return": 10.0}  # each seed's own, kept for benchmarks/pool.py
     assert got[0]["runs"] == [{"seed": 3, "expert_labels": 100, "success_rate": 0.5, "mean_return": 5.0, **expert},
                               {"seed": 4, "expert_labels": 101, "success_rate": 0.7, "mean_return": 7.0, **expert}]
     with pytest.raises(ValueError):  # runs on different grids cannot be averaged

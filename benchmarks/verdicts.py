@@ -1,11 +1,11 @@
-"""Verdicts of ``ilkit bench dagger``: does a DAgger curve reach the expert with half of BC's labels?
+"""Verdicts on ``ilkit bench dagger`` curves (a lab module of ``benchmarks/``, not of the package): does a DAgger curve reach the expert with half of BC's labels?
 
 Target: DAgger and HG-DAgger reach >= 95% of the expert's success (return where the env has no
 success signal) with at most half the labels BC needs. BC's grid of demo counts only brackets what
 BC needs (between the last budget that misses and the first that reaches; beyond the largest budget
 L when none reaches), so a verdict is PASS only when the method is within half the bracket's lower
 end, FAIL when it needs more than half the upper end, and UNDECIDED in between (refine --bc-demos,
-which ``refine_bc`` does by bisection). A curve that never reaches the line FAILs only once its
+which ``refine_bc`` does by bisection, given a way to train BC points). A curve that never reaches the line FAILs only once its
 labels pass half the upper end: stopping short of it is UNDECIDED (add --rounds). A method's round
 0 is BC on its starting demos, so it is credited only from round 1 on.
 
@@ -18,13 +18,11 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+from ilkit.bench.dagger import EXPERT, PER_POINT, mean_rows  # noqa: F401 - EXPERT and PER_POINT for pool.py
+
 FRACTION = 0.95
 TOLERANCE = 1e-9
 """Slack in "reaches FRACTION of the expert": floating-point rounding of means must not decide a verdict."""
-PER_POINT = ("expert_labels", "success_rate", "mean_return", "success_rates", "mean_returns")
-"""What a bench row takes from a DAgger round's row (the per-training-seed lists only with train_seeds > 1)."""
-EXPERT = ("expert_success_rate", "expert_mean_return")
-"""The expert's figures in every row of an env (one per seed in a mean row's ``runs``)."""
 
 
 def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int], list[dict[str, Any]]], max_rounds: int = 10) -> list[int]:
@@ -54,19 +52,6 @@ def refine_bc(runs: list[list[dict[str, Any]]], train: Callable[[int], list[dict
             run.insert(at, new)
         added.append(n)
     return added
-
-
-def mean_rows(runs: list[list[dict[str, Any]]], seeds: list[int]) -> list[dict[str, Any]]:
-    """Row i of the result is the mean of row i of every run (the runs share one grid); its ``runs``
-    list keeps each seed's own figures (and, with train_seeds > 1, each of its policies'), the expert's too."""
-    averaged = ("success_rate", "mean_return", "expert_success_rate", "expert_mean_return")
-    out = []
-    for same in zip(*runs, strict=True):
-        mean = {k: sum(r[k] for r in same) / len(same) for k in averaged}
-        each = [{"seed": s, **{k: r[k] for k in PER_POINT + EXPERT if k in r}} for s, r in zip(seeds, same)]
-        first = {k: v for k, v in same[0].items() if k not in ("success_rates", "mean_returns")}
-        out.append({**first, **mean, "expert_labels": round(sum(r["expert_labels"] for r in same) / len(same)), "runs": each})
-    return out
 
 
 def labels_to_reach(rows: list[dict[str, Any]], use_success: bool, lo: float | None = None) -> int | None:

@@ -1,13 +1,15 @@
-"""What a bench ran on, kept in its ``--json`` output.
+"""What a bench ran on: ``python benchmarks/machine.py > MACHINE.json`` beside a bench's ``--json`` output.
 
 Training is bitwise reproducible for a given seed only at the same number of torch threads (on the
 2-core machine of docs/BENCHMARKS.md a policy trained on 1 thread and on 2 has different weights,
 while rollouts of one policy are the same) and, we expect, with the same CPU kernels. So a bench's
-rows can be expected to match a rerun's to the digit only where these fields match.
+rows can be expected to match a rerun's to the digit only where these fields match. Run it with the
+bench's own environment (``OMP_NUM_THREADS`` included).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 from pathlib import Path
@@ -39,3 +41,7 @@ def machine() -> dict[str, Any]:
     return {"cpu": cpu_model(), "cpu_capability": torch.backends.cpu.get_cpu_capability(), "cores": os.cpu_count(),
             "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
             "omp_num_threads": os.environ.get("OMP_NUM_THREADS")}
+
+
+if __name__ == "__main__":
+    print(json.dumps(machine()))
