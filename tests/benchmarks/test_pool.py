@@ -45,8 +45,8 @@ def benches(tmp_path_factory):
     a = write(tmp / "a.json", output(first, *run_bench(["track"], first, tmp / "w", resume=True)))
     b = write(tmp / "b.json", output(last, *run_bench(["track"], last, tmp / "one")))
     full = json.loads(json.dumps(output(cfg, *full)))
-    per_seed = [[{**{k: v for k, v in r.items() if k != "runs"}, **run} for r in full["rows"]] for run in
-                zip(*[r["runs"] for r in full["rows"]])]
+    per_seed = [[{**{k: v for k, v in r.items() if k != "runs"}, **r["runs"][i]} for r in full["rows"]]
+                for i in range(len(full["seeds"]))]  # each seed's own rows, as the bench measured them
     full["targets"] = with_seed_verdicts(verdicts(full["rows"]), [verdicts(rows) for rows in per_seed])
     return {"full": full, "a": a, "b": b, "tmp": tmp}
 
@@ -74,7 +74,7 @@ def test_pool_seeds_reads_one_seed_set_of_an_output_as_that_sets_own_bench(bench
     full = write(benches["tmp"] / "full.json", benches["full"])
     a = json.loads(benches["a"].read_text().splitlines()[-1])  # seeds 0 and 1,000,000 as a --repeats 2 bench
     two = pool([full], seeds=[REPEAT_STRIDE, 0])
-    assert two["seeds"] == a["seeds"] and two["rows"] == a["rows"] and two["targets"] == a["targets"]
+    assert two["seeds"] == a["seeds"] and two["rows"] == a["rows"] and two["targets"] == pool([benches["a"]])["targets"]
     assert pool([full], seeds=[2 * REPEAT_STRIDE])["rows"] == pool([benches["b"]])["rows"]
     with pytest.raises(IlkitError, match=r"pool --seeds: 7: the files hold seeds 0, 1000000, 2000000"):
         pool([full], seeds=[0, 7])
