@@ -226,10 +226,11 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     assert bad.returncode == 2 and "balanced" in bad.stderr
 
 
-def test_bench_dagger_quick_prints_rows_targets_and_a_plot(tmp_path):
+def test_bench_dagger_quick_prints_rows_and_a_plot(tmp_path):
     out = last_json(ilkit("bench", "dagger", "--quick", "--envs", "fork", "--plot", str(tmp_path / "dagger.png"), "--json"))
     assert out["bench"] == "dagger" and {r["method"] for r in out["rows"]} == {"bc", "dagger", "hg-dagger"}
-    assert len(out["targets"]) == 4 and out["plot"] == str(tmp_path / "dagger.png") and (tmp_path / "dagger.png").is_file()
+    assert "targets" not in out and out["config"]["dagger"]["rounds"] == 1  # the curves only; the runs' settings nested
+    assert out["plot"] == str(tmp_path / "dagger.png") and (tmp_path / "dagger.png").is_file()
 
 
 def test_train_and_eval_an_ensemble(tmp_path):

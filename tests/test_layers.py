@@ -111,9 +111,9 @@ def test_allow_list_has_no_stale_entries():
 
 
 @pytest.mark.parametrize("source, expect", [
-    ("from ilkit.bench import pool\n", "ilkit.bench.pool"),
+    ("from ilkit.bench import dagger\n", "ilkit.bench.dagger"),
     ("def f():\n    from ilkit.cli import app\n", "ilkit.cli"),
-    ("from ..bench.pool import x\n", "ilkit.bench.pool"),
+    ("from ..bench.dagger import x\n", "ilkit.bench.dagger"),
     ("import importlib\nimportlib.import_module('ilkit.eval.plots')\n", "ilkit.eval.plots"),
     ("from ilkit import demo\n", "ilkit.demo"),
 ])
