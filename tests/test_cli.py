@@ -113,8 +113,6 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["dagger", "fork", "--out", "/tmp/never-made", "--query", "disagreement:0.1"], "needs train_seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "disagreement:0.1"], "needs train_seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "some"], "query 'some': use all, disagreement:Q or novelty:R"),
-        (["bench", "pool", "/nonexistent/a.json"], "/nonexistent/a.json: no such file"),
-        (["bench", "pool", "/nonexistent/a.json", "--plot", "/nonexistent/p.txt"], "use a file ending in .png"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "nope"], "unknown policy 'nope'"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--policy", "categorical"], "needs discrete actions"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--execute", "bogus"], "unknown executor 'bogus'"),
@@ -136,7 +134,7 @@ def test_bad_input_is_one_line_exit_2(args, message):
     [
         (["train", "--bogus"], "ilkit train", "No such option: --bogus"),
         (["info"], "ilkit info", "Missing argument 'dataset'."),
-        (["bench", "dagger", "--rounds", "abc"], "ilkit bench dagger", "Invalid value for '--rounds'"),
+        (["bench", "dagger", "--repeats", "abc"], "ilkit bench dagger", "Invalid value for '--repeats'"),
     ],
 )
 def test_a_usage_error_is_one_line_naming_the_command(args, command, message):
@@ -228,10 +226,11 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     assert bad.returncode == 2 and "balanced" in bad.stderr
 
 
-def test_bench_dagger_quick_prints_rows_targets_and_a_plot(tmp_path):
+def test_bench_dagger_quick_prints_rows_and_a_plot(tmp_path):
     out = last_json(ilkit("bench", "dagger", "--quick", "--envs", "fork", "--plot", str(tmp_path / "dagger.png"), "--json"))
     assert out["bench"] == "dagger" and {r["method"] for r in out["rows"]} == {"bc", "dagger", "hg-dagger"}
-    assert len(out["targets"]) == 4 and out["plot"] == str(tmp_path / "dagger.png") and (tmp_path / "dagger.png").is_file()
+    assert "targets" not in out and out["config"]["dagger"]["rounds"] == 1  # the curves only; the runs' settings nested
+    assert out["plot"] == str(tmp_path / "dagger.png") and (tmp_path / "dagger.png").is_file()
 
 
 def test_train_and_eval_an_ensemble(tmp_path):
