@@ -101,6 +101,6 @@ def test_a_config_with_paths_saves_and_reloads(tmp_path):
     from ilkit.bench.chunking import ChunkingConfig
 
     cfg = load(ChunkingConfig, None, [f"out={tmp_path / 'c'}", "chunks=[1, 4]", "envs=[fork]"])
-    save(cfg, tmp_path / "bench.json")
-    back = load(ChunkingConfig, tmp_path / "bench.json")
+    save(cfg, tmp_path / "new" / "bench.json")  # its folder need not exist yet
+    back = load(ChunkingConfig, tmp_path / "new" / "bench.json")
     assert back == cfg and back.out == tmp_path / "c" and back.chunks == (1, 4)

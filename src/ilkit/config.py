@@ -128,11 +128,13 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 
 
 def save(cfg: Any, path: str | Path) -> Path:
-    """Writes the resolved config as JSON (atomically); ``load(type(cfg), path)`` gives it back."""
+    """Writes the resolved config as JSON (atomically, making its folder); ``load(type(cfg), path)`` gives it back."""
     from ilkit.data.jsonl import write_json
 
-    write_json(Path(path), to_dict(cfg))
-    return Path(path)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json(path, to_dict(cfg))
+    return path
 
 
 # ---- building ------------------------------------------------------------------------------------------
