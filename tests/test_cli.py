@@ -73,7 +73,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "dagger", "--envs", "fork", "--per-round", "0"], "per_round and eval_episodes >= 1"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--ensemble", "0"], "ensemble.members must be >= 1"),
         (["train", "/nonexistent/x", "--policy", "mse", "--out", "/nonexistent/r", "--ensemble", "2", "--ensemble-combine", "median"], "use mean or mixture"),
-        (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "--ensemble must be >= 1"),
+        (["bench", "suite", "--tasks", "fork", "--ensemble", "0"], "ensemble must be >= 1"),
         (["bench", "suite", "--tasks", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
         (["bench", "dagger", "--envs", "fork", "--metaworld-obs", "wat"], "--metaworld-obs must be one of full, relative"),
         (["bench", "dagger", "--envs", "fork", "--methods", "dagger,bc"], "--methods dagger,bc: choose from dagger, hg-dagger"),
@@ -215,7 +215,7 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     assert [r["round"] for r in out["rounds"]] == [0, 1] and out["rounds"][1]["beta"] == 0.5
     assert out["rounds"][1]["rollout_steps"] == 20  # 2 rollouts cut at 10 of the horizon's 15
     other = ilkit("dagger", "--resume", str(run), "--rounds", "2", "--policy", "mdn", "--steps", "5", ok=False)
-    assert other.returncode == 2 and "drop --policy, --steps (only --rounds may change)" in other.stderr
+    assert other.returncode == 2 and "drop --policy, --set (only --rounds may change)" in other.stderr
     more = last_json(ilkit("dagger", "--resume", str(run), "--rounds", "2", "--json"))
     assert [r["round"] for r in more["rounds"]] == [0, 1, 2]
     again = ilkit("dagger", "track", "--rounds", "1", "--out", str(run), ok=False)
