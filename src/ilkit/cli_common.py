@@ -202,12 +202,6 @@ def translate_legacy(argv: Sequence[str], command: str, known: set[str]) -> list
     return out
 
 
-def typed(ctx: typer.Context, name: str) -> bool:
-    """True when option ``name`` (the parameter's name) was given on the command line, not defaulted."""
-    source = ctx.get_parameter_source(name)
-    return source is not None and source.name == "COMMANDLINE"
-
-
 class LegacyCommand(TyperCommand):
     """A command that accepts its old flags (``LEGACY``) for one release, rewritten as ``--set`` items."""
 

@@ -82,18 +82,6 @@ def fit_normalizer(steps: StepArrays, discrete: bool) -> Normalizer:
     return Normalizer.fit({OBS: steps.obs, ACTION: steps.action}, modes)
 
 
-def policy_config_for(dataset: Dataset, head: str, **overrides: Any) -> PolicyConfig:
-    """A PolicyConfig whose shapes come from the dataset's schema."""
-    act = dataset.info.action
-    return PolicyConfig(
-        head=head,
-        obs_shape=dataset.info.obs.shape,
-        action_dim=act.size,
-        action_choices=act.choices,
-        **overrides,
-    )
-
-
 def check_settings(head: str, *, discrete: bool | None = None, execute: str | None = None, **shape: Any) -> None:
     """One-line errors for a head and its settings before any data or training: the name (and, with
     ``discrete``, that it fits the action kind), the shape options of ``PolicyConfig`` (chunk, n_obs,
