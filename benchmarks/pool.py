@@ -29,8 +29,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ilkit.bench.dagger import RESUMABLE, SEED_SET, BenchConfig, config_json, flat_items, from_flat
-from ilkit.config import from_dict
+from ilkit.bench.dagger import RESUMABLE, SEED_SET, BenchConfig, flat_items, from_flat
+from ilkit.config import from_dict, to_dict
 from ilkit.errors import IlkitError
 from verdicts import EXPERT, PER_POINT, mean_rows, verdicts, with_seed_verdicts
 
@@ -89,7 +89,7 @@ def settings(bench: dict[str, Any]) -> dict[str, Any]:
     """``bench``'s config as a complete nested mapping (a flat one from before ``BenchConfig.dagger`` read
     through ``from_flat``; a setting it lacks, kept before the setting existed, reads as its default)."""
     if "_settings" not in bench:
-        bench["_settings"] = config_json(from_dict(BenchConfig, {**from_flat(bench["config"]), "seed": 0, "repeats": 1}))
+        bench["_settings"] = to_dict(from_dict(BenchConfig, {**from_flat(bench["config"]), "seed": 0, "repeats": 1}))
     return bench["_settings"]
 
 

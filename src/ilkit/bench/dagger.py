@@ -27,7 +27,6 @@ scripts in the repository's ``benchmarks/`` folder read its ``--json`` output.
 from __future__ import annotations
 
 import copy
-import json
 import re
 import tempfile
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -40,9 +39,9 @@ from ilkit.algos.dagger.loop import DaggerRun, mean_evaluations
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.bench.workers import in_workers
 from ilkit.collect.recorder import ensure_demos
-from ilkit.config import from_dict, set_path, to_dict
+from ilkit.config import from_dict, save, set_path, to_dict
 from ilkit.data.dataset import Dataset
-from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl, write_json
+from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl
 from ilkit.data.lock import holding
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
@@ -304,7 +303,7 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
                          "--resume reuses an earlier bench's)")
     if workdir is not None:
         Path(workdir).mkdir(parents=True, exist_ok=True)
-        write_json(Path(workdir) / "bench.json", config_json(saved))
+        save(saved, Path(workdir) / "bench.json")
     use = [e for e in envs if resolvable(e)]
     skipped = [e for e in envs if e not in use]
     if not use:
@@ -322,13 +321,8 @@ def run_bench(envs: Sequence[str], cfg: BenchConfig, workdir: str | Path | None 
 def bench_output(cfg: BenchConfig, rows: list[dict], skipped: list[str]) -> dict[str, Any]:
     """What ``--json`` prints: the rows with the settings and seeds that made them (what a script needs
     to pool benches run at other seeds)."""
-    return {"bench": "dagger", "config": config_json(cfg), "seeds": repeat_seeds(cfg.seed, cfg.repeats), "rows": rows,
+    return {"bench": "dagger", "config": to_dict(cfg), "seeds": repeat_seeds(cfg.seed, cfg.repeats), "rows": rows,
             "skipped": skipped}
-
-
-def config_json(cfg: BenchConfig) -> dict[str, Any]:
-    """``cfg`` as the JSON object saved in WORKDIR/bench.json (nested, sequences as lists)."""
-    return to_dict(cfg)
 
 
 FLAT_KEYS = {"policy": "dagger.policy.head", "hidden": "dagger.policy.hidden", "depth": "dagger.policy.depth",
@@ -375,8 +369,8 @@ def check_resumable(cfg: BenchConfig, workdir: str | Path | None) -> BenchConfig
         raise IlkitError(f"bench dagger --resume: {workdir} holds no bench.json (not a bench dagger workdir)")
     raw = from_flat(read_json_object(path, f"bench dagger --resume: {path}"))
     seed, repeats = raw.get("seed"), raw.get("repeats")
-    saved = flat_items(config_json(from_dict(BenchConfig, {**raw, "seed": 0, "repeats": 1}, str(path))))
-    want = flat_items(config_json(cfg))
+    saved = flat_items(to_dict(from_dict(BenchConfig, {**raw, "seed": 0, "repeats": 1}, str(path))))
+    want = flat_items(to_dict(cfg))
     for k in sorted(set(saved) | set(want)):
         if k not in RESUMABLE + SEED_SET and saved.get(k, "(none)") != want.get(k, "(none)"):
             raise IlkitError(f"bench dagger --resume: {path} has {k} = {saved.get(k, '(none)')!r}, this run "

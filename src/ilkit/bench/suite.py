@@ -20,7 +20,6 @@ import gymnasium as gym
 from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
 from ilkit.algos.bc import check_settings
 from ilkit.collect.recorder import ensure_demos
-from ilkit.data import Dataset
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval import evaluate_expert, evaluate_policy
@@ -200,7 +199,3 @@ def run_suite(cfg: SuiteConfig, log: Any = None) -> tuple[list[dict[str, Any]], 
     lines += [f"{v['result'].upper() if v['result'] in ('pass', 'fail') else v['result']}: {v['target']} -- measured {v['measured']}"
               for v in verdicts]
     return rows, verdicts, "\n".join(lines)
-
-
-def config_json(cfg: SuiteConfig) -> dict[str, Any]:
-    return asdict(cfg)

@@ -30,7 +30,6 @@ from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
-import torch
 
 from ilkit.algos.bc import check_settings, fit_policy
 from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
