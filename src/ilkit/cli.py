@@ -53,6 +53,42 @@ def collect(
 
 
 @app.command(cls=LegacyCommand)
+def record(
+    env: str = typer.Argument(..., help="ENV name: fork, fork-discrete, pusht, lunarlander, metaworld/<task>, ..."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Dataset directory (created; with --resume, appended to)."),
+    mode: Optional[str] = typer.Option(None, "--mode", help="teleop, kinesthetic (drag the agent) or puppet (lead a ghost it follows)."),
+    device: Optional[str] = typer.Option(None, "--device", help="keyboard, mouse or gamepad."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes to save (default 10; with --resume: that many more)."),
+    operator: Optional[str] = typer.Option(None, "--operator", help="Who records (kept with every episode)."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Control steps a second (default: the env's rate, at most 30)."),
+    resume: bool = typer.Option(False, "--resume", help="Append to the dataset at --out; seeds go on from its episode count."),
+    keys: bool = typer.Option(False, "--keys", help="Print the key table (with --json: {\"keys\": {...}}) and exit."),
+    screenshot: Optional[Path] = typer.Option(None, "--screenshot", help="Save the window as a PNG after its first frames."),
+    env_kwargs: Optional[list[str]] = EnvKwargs,
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Record demonstrations by hand in a window: teleop, kinesthetic or puppet (settings: ilkit.collect.record.RecordConfig)."""
+    from ilkit.collect.record import RecordConfig, key_table_for, record as run_record
+    from ilkit.envs.registry import parse_env_kwargs
+
+    cfg = resolve(RecordConfig, config, sets, {"env": env, "mode": mode, "device": device, "episodes": episodes, "operator": operator,
+                                               "fps": fps, "resume": resume or None, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
+    if keys:
+        table = key_table_for(cfg.env, cfg.device, cfg.mode, env_kwargs=cfg.env_kwargs)
+        _out({"keys": table.to_json()}, json_out, "\n".join(table.lines()))
+        return
+    if out is None:
+        raise IlkitError("give --out DIR (the dataset to record into), or --keys to print the key table")
+    rep = run_record(cfg, out, screenshot=screenshot)
+    obj = {"dataset": str(rep.dataset), "saved": rep.saved, "discarded": rep.discarded, "episodes": rep.episodes_in_dataset,
+           "control_fps": rep.control_fps, "display_fps": rep.display_fps, "message": rep.message}
+    _out(obj, json_out, f"saved {rep.saved} episodes into {rep.dataset} (it holds {rep.episodes_in_dataset}; {rep.discarded} discarded; "
+                        f"{rep.control_fps:.1f} control fps, {rep.display_fps:.1f} display fps){': ' + rep.message if rep.message else ''}")
+
+
+@app.command(cls=LegacyCommand)
 def info(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
     verify: bool = typer.Option(False, "--verify", help="Also read every episode's parquet file and check it "

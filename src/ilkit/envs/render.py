@@ -39,3 +39,25 @@ def _disc(img: np.ndarray, r: int, c: int, radius: float, color: tuple[int, int,
     h, w, _ = img.shape
     rr, cc = np.ogrid[:h, :w]
     img[(rr - r) ** 2 + (cc - c) ** 2 <= radius**2] = color
+
+
+SKIN, SLEEVE = (224, 172, 140), (60, 70, 120)
+
+
+def draw_person_hand(frame: np.ndarray, u: float, v: float, scale: float = 1.0) -> np.ndarray:
+    """A copy of ``frame`` (H, W, 3) uint8 with a person's arm and hand drawn in: a sleeve from the bottom
+    edge up to pixel (``u``, ``v``), and a hand there (``scale`` 1 is sized for a 200-pixel-wide frame).
+
+    What a camera sees during kinesthetic teaching: the demonstrator's own arm over the scene."""
+    out = np.array(frame, copy=True)
+    h, w, _ = out.shape
+    s = scale * max(h, w) / 200.0
+    rr, cc = np.ogrid[:h, :w]
+    # the forearm: a thick segment from below the frame's bottom edge (right of the hand) to the hand
+    u0, v0 = u + 0.35 * h, h + 0.1 * h
+    du, dv = u - u0, v - v0
+    t = np.clip(((cc - u0) * du + (rr - v0) * dv) / max(du * du + dv * dv, 1e-9), 0, 1)
+    dist2 = (cc - (u0 + t * du)) ** 2 + (rr - (v0 + t * dv)) ** 2
+    out[dist2 <= (9 * s) ** 2] = SLEEVE
+    out[(rr - v) ** 2 + (cc - u) ** 2 <= (8 * s) ** 2] = SKIN
+    return out

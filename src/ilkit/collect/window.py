@@ -1,0 +1,179 @@
+"""The teleop window (pygame): shows the env with an overlay and samples the person's input every step.
+
+``Window.poll()`` turns pygame's events into an ``InputState`` (keys as X keysym names, the pointer in
+frame pixels, mouse buttons and wheel, gamepad axes and buttons); ``Window.show(frame, lines)`` draws a
+frame, scaled, with a side panel of text. ``drive`` runs a session (anything with ``step(InputState)``,
+``display_frame()`` and ``done``) at a fixed control rate: input is sampled and the env stepped every
+control step, and a frame is drawn only when the time since the last one is at least twice what a
+frame costs, so a slow renderer drops frames instead of slowing control. Headless it runs under
+``SDL_VIDEODRIVER=dummy`` (tests post events to pygame's queue); under Xvfb it is a real X window.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from ilkit.collect.devices import InputState
+from ilkit.envs.optional import require
+from ilkit.errors import IlkitError
+
+PANEL_WIDTH = 270
+SDL_TO_KEYSYM = {"right": "Right", "left": "Left", "up": "Up", "down": "Down", "escape": "Escape", "space": "space",
+                 "return": "Return", "backspace": "BackSpace", "=": "equal", "+": "plus", "-": "minus", "keypad +": "KP_Add",
+                 "keypad -": "KP_Subtract", "tab": "Tab", "left shift": "Shift_L", "right shift": "Shift_R"}
+"""pygame's key names -> X keysym names (single letters and digits are the same in both)."""
+
+
+def keysym(pygame_key: int) -> str:
+    """The X keysym name of a pygame key code (``pygame.K_RIGHT`` -> ``Right``)."""
+    import pygame
+
+    name = pygame.key.name(pygame_key)
+    return SDL_TO_KEYSYM.get(name, name)
+
+
+class Session(Protocol):
+    done: bool
+
+    def step(self, inp: InputState) -> Any: ...
+
+    def display_frame(self) -> np.ndarray: ...
+
+
+class Window:
+    """A pygame window of one frame size (``frame_shape`` (H, W)) shown ``scale`` times larger, plus a text panel."""
+
+    def __init__(self, title: str, frame_shape: tuple[int, int], scale: float = 2.0) -> None:
+        pygame = require("pygame", "teleop", "ilkit record")
+        self.pg = pygame
+        pygame.display.init()
+        pygame.font.init()
+        pygame.joystick.init()
+        self.scale = float(scale)
+        self.frame_h, self.frame_w = int(frame_shape[0]), int(frame_shape[1])
+        self.view_w, self.view_h = int(round(self.frame_w * self.scale)), int(round(self.frame_h * self.scale))
+        try:
+            self.screen = pygame.display.set_mode((self.view_w + PANEL_WIDTH, max(self.view_h, 360)))
+        except pygame.error as e:
+            raise IlkitError(f"cannot open a window ({e}); set DISPLAY, or run under xvfb-run") from None
+        pygame.display.set_caption(title)
+        self.font = pygame.font.Font(None, 22)
+        self.held: set[str] = set()
+        self.buttons: set[int] = set()
+        self.pointer: tuple[float, float] | None = None
+        self.pads = [pygame.joystick.Joystick(i) for i in range(pygame.joystick.get_count())]
+
+    def poll(self) -> InputState:
+        """Everything that happened since the last poll, as one ``InputState``."""
+        pg = self.pg
+        pressed: list[str] = []
+        wheel, closed = 0.0, False
+        for e in pg.event.get():
+            if e.type == pg.QUIT:
+                closed = True
+            elif e.type == pg.KEYDOWN:
+                k = keysym(e.key)
+                self.held.add(k)
+                pressed.append(k)
+            elif e.type == pg.KEYUP:
+                self.held.discard(keysym(e.key))
+            elif e.type == pg.MOUSEMOTION:
+                self.pointer = self._to_frame(e.pos)
+            elif e.type == pg.MOUSEBUTTONDOWN and e.button in (1, 2, 3):
+                self.buttons.add(e.button)
+                self.pointer = self._to_frame(e.pos)
+            elif e.type == pg.MOUSEBUTTONUP and e.button in (1, 2, 3):
+                self.buttons.discard(e.button)
+            elif e.type == pg.MOUSEWHEEL:
+                wheel += float(e.y)
+            elif e.type == pg.JOYDEVICEADDED:
+                self.pads = [pg.joystick.Joystick(i) for i in range(pg.joystick.get_count())]
+        axes: tuple[float, ...] = ()
+        pad_buttons: frozenset[int] = frozenset()
+        if self.pads:
+            pad = self.pads[0]
+            axes = tuple(pad.get_axis(i) for i in range(pad.get_numaxes()))
+            pad_buttons = frozenset(i for i in range(pad.get_numbuttons()) if pad.get_button(i))
+        return InputState(held=frozenset(self.held), pressed=tuple(pressed), pointer=self.pointer, buttons=frozenset(self.buttons),
+                          wheel=wheel, axes=axes, pad_buttons=pad_buttons, time=time.perf_counter(), closed=closed)
+
+    def _to_frame(self, pos: tuple[int, int]) -> tuple[float, float] | None:
+        u, v = pos[0] / self.scale, pos[1] / self.scale
+        return (u, v) if 0 <= u < self.frame_w and 0 <= v < self.frame_h else None
+
+    def show(self, frame: np.ndarray, lines: list[str]) -> None:
+        """Draws ``frame`` (H, W, 3) uint8 scaled, and ``lines`` of text in the side panel."""
+        pg = self.pg
+        surf = pg.surfarray.make_surface(np.ascontiguousarray(np.asarray(frame, np.uint8).transpose(1, 0, 2)))
+        if surf.get_size() != (self.view_w, self.view_h):
+            surf = pg.transform.scale(surf, (self.view_w, self.view_h))
+        self.screen.fill((24, 24, 28))
+        self.screen.blit(surf, (0, 0))
+        y = 10
+        for line in lines:
+            colour = (250, 200, 90) if line.startswith("!") else (230, 230, 230)
+            self.screen.blit(self.font.render(line.lstrip("!"), True, colour), (self.view_w + 12, y))
+            y += 20
+        pg.display.flip()
+
+    def save(self, path: str | Path) -> Path:
+        """Saves what the window shows now as an image (PNG by suffix)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.pg.image.save(self.screen, str(path))
+        return path
+
+    def close(self) -> None:
+        self.pg.display.quit()
+
+
+@dataclass
+class DriveStats:
+    control_steps: int
+    frames_shown: int
+    seconds: float
+
+    @property
+    def control_fps(self) -> float:
+        return self.control_steps / max(self.seconds, 1e-9)
+
+    @property
+    def display_fps(self) -> float:
+        return self.frames_shown / max(self.seconds, 1e-9)
+
+
+def drive(session: Session, window: Window, fps: float, overlay: Callable[[Any, float], list[str]],
+          *, max_steps: int | None = None, on_frame: Callable[[Window, int], None] | None = None) -> DriveStats:
+    """Runs ``session`` in ``window`` at ``fps`` control steps a second until it is done (or ``max_steps``).
+
+    ``overlay(view, display_fps)`` gives the panel's lines for the view a step returned. Input is
+    sampled and stepped every control step; a frame is drawn only when at least twice its own cost has
+    passed since the last one (frames are dropped, control is not slowed). ``on_frame(window, n)`` is
+    called after each frame shown (screenshots)."""
+    if fps <= 0:
+        raise IlkitError(f"--fps must be > 0, got {fps}")
+    period = 1.0 / fps
+    cost, last_frame, shown, steps = 0.0, -1e9, 0, 0
+    start = time.perf_counter()
+    view = None
+    while not session.done and (max_steps is None or steps < max_steps):
+        t0 = time.perf_counter()
+        view = session.step(window.poll())
+        steps += 1
+        if t0 - last_frame >= 2.0 * cost or session.done:
+            r0 = time.perf_counter()
+            window.show(session.display_frame(), overlay(view, shown / max(r0 - start, 1e-9)))
+            cost = 0.7 * cost + 0.3 * (time.perf_counter() - r0) if shown else time.perf_counter() - r0
+            last_frame = t0
+            shown += 1
+            if on_frame is not None:
+                on_frame(window, shown)
+        if hasattr(session, "display_fps"):
+            session.display_fps = shown / max(time.perf_counter() - start, 1e-9)
+        time.sleep(max(0.0, t0 + period - time.perf_counter()))
+    return DriveStats(control_steps=steps, frames_shown=shown, seconds=time.perf_counter() - start)
