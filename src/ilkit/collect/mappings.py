@@ -46,6 +46,10 @@ class EnvMapping:
     grip = False
     gain = 1.0
     """Default keyboard and gamepad gain."""
+    point_horizon = 1
+    """Steps ahead of the agent a pointer aims to command the motion it shows (``expert_target``)."""
+    lead_horizon = 1
+    """Steps ahead of the agent a puppet's leader sits to make the follower move as shown."""
 
     def __init__(self, env: gym.Env) -> None:
         self.env = env
@@ -186,7 +190,16 @@ class EnvMapping:
     def expert_target(self, obs: np.ndarray, action: np.ndarray, horizon: int) -> np.ndarray:
         """Where the agent will be ``horizon`` steps on if it keeps executing ``action`` (world), for
         synthetic operators that point, drag or lead along an expert's path."""
-        raise NotImplementedError
+        raise IlkitError(f"{self.env_name}: no pointer model of an expert's action (a synthetic mouse, kinesthetic or puppet operator)")
+
+    def move_for(self, action: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """The (3,) ``Command.move`` (at gain 1) whose teleop action is ``action``: a keyboard or gamepad
+        operator's intent (the inverse of ``teleop`` for motion commands)."""
+        raise IlkitError(f"{self.env_name}: no keyboard model of an expert's action (a synthetic keyboard or gamepad operator)")
+
+    def grip_for(self, action: np.ndarray) -> float | None:
+        """The gripper state (-1 open, +1 closed) ``action`` asks for, None where the env has no gripper."""
+        return None
 
 
 class ForkMapping(EnvMapping):
@@ -199,6 +212,8 @@ class ForkMapping(EnvMapping):
     env_name = "fork"
     keyboard = {"steer_left": "left", "steer_right": "right"}
     gain = 0.6
+    point_horizon = 10  # LOOKAHEAD / (SPEED * DT)
+    lead_horizon = 10
     LOOKAHEAD = 1.0  # world units ahead the mouse's lateral target is aimed at
     LEADER_SPEED = 0.15  # world units per step at full command
     FOLLOW_GAIN = 1.2
@@ -247,6 +262,9 @@ class ForkMapping(EnvMapping):
         th = float(obs[2]) + steer * self.max_turn * self.dt
         d = self.speed * self.dt * horizon
         return np.array([obs[0] + d * np.sin(th), obs[1] + d * np.cos(th)], np.float64)
+
+    def move_for(self, action: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        return np.array([self._continuous(action), 0.0, 0.0])
 
     def _discrete(self, steer: float) -> Any:
         if isinstance(self.space, gym.spaces.Discrete):
@@ -321,6 +339,7 @@ class MetaWorldMapping(EnvMapping):
     ACTION_SCALE = 0.01
     WHEEL_M = 0.01  # height per wheel click
     FOLLOW_GAIN = 0.5
+    lead_horizon = 2  # 1 / FOLLOW_GAIN
 
     def reset(self, obs: np.ndarray | None) -> None:
         super().reset(obs)
@@ -384,6 +403,15 @@ class MetaWorldMapping(EnvMapping):
         a = np.clip(np.asarray(action, np.float64).reshape(-1), -1, 1)
         return self.agent_world(obs) + self.ACTION_SCALE * horizon * a[:3]
 
+    def move_for(self, action: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        a = np.asarray(action, np.float64).reshape(-1)
+        right, up = self._screen_axes(self.agent_world(obs))
+        m01 = np.linalg.lstsq(np.stack([right[:2], up[:2]], axis=1), a[:2], rcond=None)[0]
+        return np.array([m01[0], m01[1], a[2]])
+
+    def grip_for(self, action: np.ndarray) -> float | None:
+        return 1.0 if float(np.asarray(action).reshape(-1)[3]) > 0 else -1.0
+
 
 class LunarLanderMapping(EnvMapping):
     """LunarLander: keys fire engines (discrete: one engine a step, main first; continuous: main throttle
@@ -407,6 +435,12 @@ class LunarLanderMapping(EnvMapping):
 
     def idle(self, obs: np.ndarray) -> Any:
         return self.teleop(Command(), obs)
+
+    def move_for(self, action: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        a = np.asarray(action, np.float64).reshape(-1)
+        if isinstance(self.space, gym.spaces.Discrete):
+            return {0: np.zeros(3), 1: np.array([-1.0, 0, 0]), 2: np.array([0, 1.0, 0]), 3: np.array([1.0, 0, 0])}[int(a[0])]
+        return np.array([a[1] if abs(a[1]) > 0.5 else 0.0, 1.0 if a[0] > 0 else 0.0, 0.0])
 
 
 MAPPINGS: dict[str, type[EnvMapping]] = {
