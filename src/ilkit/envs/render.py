@@ -8,11 +8,20 @@ PX = 40  # pixels per world unit
 MARGIN = 0.5
 
 
+def fork_frame_shape(half_width: float, length: float) -> tuple[int, int]:
+    """(H, W) of ``draw_fork``'s picture of a road ``2 * half_width`` wide and ``length`` long."""
+    return int((length + 2 * MARGIN) * PX), int((2 * half_width + 2 * MARGIN) * PX)
+
+
+def fork_pixel(x: np.ndarray, y: np.ndarray, half_width: float, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Float pixel (column u, row v) of world point (x, y) in ``draw_fork``'s picture; integers are pixel centres."""
+    return (x + half_width + MARGIN) * PX, (length + MARGIN - y) * PX
+
+
 def draw_fork(state: np.ndarray, obstacle: np.ndarray, trail: list[tuple[float, float]],
               half_width: float, length: float, obstacle_r: float, car_r: float) -> np.ndarray:
     """Returns an (H, W, 3) uint8 top-down picture: road, goal line, obstacle, trail and car."""
-    w = int((2 * half_width + 2 * MARGIN) * PX)
-    h = int((length + 2 * MARGIN) * PX)
+    h, w = fork_frame_shape(half_width, length)
     img = np.empty((h, w, 3), np.uint8)
     img[:] = (70, 140, 70)  # grass
     cols = np.arange(w)
@@ -20,7 +29,8 @@ def draw_fork(state: np.ndarray, obstacle: np.ndarray, trail: list[tuple[float, 
     img[:, np.abs(xs) <= half_width] = (90, 90, 95)  # road
 
     def to_px(x: float, y: float) -> tuple[int, int]:
-        return int(round((length + MARGIN - y) * PX)), int(round((x + half_width + MARGIN) * PX))
+        u, v = fork_pixel(x, y, half_width, length)
+        return int(round(v)), int(round(u))
 
     gr, _ = to_px(0, length)
     img[max(gr - 2, 0):gr + 2, np.abs(xs) <= half_width] = (240, 240, 240)
