@@ -48,6 +48,8 @@ class EnvMapping:
     """Default keyboard and gamepad gain."""
     point_horizon = 1
     """Steps ahead of the agent a pointer aims to command the motion it shows (``expert_target``)."""
+    drag_horizon = 1
+    """The same for a hand dragging the agent (kinesthetic)."""
     lead_horizon = 1
     """Steps ahead of the agent a puppet's leader sits to make the follower move as shown."""
 
@@ -212,11 +214,12 @@ class ForkMapping(EnvMapping):
     env_name = "fork"
     keyboard = {"steer_left": "left", "steer_right": "right"}
     gain = 0.6
-    point_horizon = 10  # LOOKAHEAD / (SPEED * DT)
-    lead_horizon = 10
-    LOOKAHEAD = 1.0  # world units ahead the mouse's lateral target is aimed at
+    point_horizon = 8  # LOOKAHEAD / (SPEED * DT)
+    lead_horizon = 8
+    LOOKAHEAD = 0.8  # world units ahead the mouse's lateral target (and the leader) is aimed at
+    POINT_GAIN = 0.5  # fraction of the heading error the mouse's steering closes per step
+    FOLLOW_GAIN = 0.35  # the same for the puppet's follower: slower, it lags its leader
     LEADER_SPEED = 0.15  # world units per step at full command
-    FOLLOW_GAIN = 1.2
 
     def __init__(self, env: gym.Env) -> None:
         from ilkit.envs import fork
@@ -227,11 +230,12 @@ class ForkMapping(EnvMapping):
     def agent_world(self, obs: np.ndarray) -> np.ndarray:
         return np.array([obs[0], obs[1]], np.float64)
 
-    def _steer_to_heading(self, heading: float, obs: np.ndarray) -> float:
-        return float(np.clip((heading - float(obs[2])) / (self.max_turn * self.dt), -1, 1))
+    def _steer_to_heading(self, heading: float, obs: np.ndarray, gain: float = 1.0) -> float:
+        """The steering that closes ``gain`` of the heading error in one step (clipped to [-1, 1])."""
+        return float(np.clip(gain * (heading - float(obs[2])) / (self.max_turn * self.dt), -1, 1))
 
     def _steer_toward_x(self, x: float, obs: np.ndarray, lookahead: float) -> float:
-        return self._steer_to_heading(float(np.arctan2(x - float(obs[0]), lookahead)), obs)
+        return self._steer_to_heading(float(np.arctan2(x - float(obs[0]), lookahead)), obs, self.POINT_GAIN)
 
     def teleop(self, cmd: Command, obs: np.ndarray) -> Any:
         if cmd.pointer is not None:
@@ -254,14 +258,15 @@ class ForkMapping(EnvMapping):
         return np.array([x, float(obs[1]) + self.LOOKAHEAD], np.float64)
 
     def follow(self, leader: np.ndarray, obs: np.ndarray) -> Any:
-        err = float(leader[0] - obs[0])
-        return self._discrete(0.5 * self._steer_to_heading(float(np.arctan(self.FOLLOW_GAIN * err)), obs))
+        heading = float(np.arctan2(leader[0] - obs[0], self.LOOKAHEAD))
+        return self._discrete(self._steer_to_heading(heading, obs, self.FOLLOW_GAIN))
 
     def expert_target(self, obs: np.ndarray, action: np.ndarray, horizon: int) -> np.ndarray:
+        """The car's position after ``horizon`` steps at the action's steering (an arc)."""
         steer = float(self._continuous(action))
-        th = float(obs[2]) + steer * self.max_turn * self.dt
-        d = self.speed * self.dt * horizon
-        return np.array([obs[0] + d * np.sin(th), obs[1] + d * np.cos(th)], np.float64)
+        th = float(obs[2]) + steer * self.max_turn * self.dt * np.arange(1, horizon + 1)
+        step = self.speed * self.dt
+        return np.array([obs[0] + step * np.sin(th).sum(), obs[1] + step * np.cos(th).sum()], np.float64)
 
     def move_for(self, action: np.ndarray, obs: np.ndarray) -> np.ndarray:
         return np.array([self._continuous(action), 0.0, 0.0])
@@ -339,7 +344,11 @@ class MetaWorldMapping(EnvMapping):
     ACTION_SCALE = 0.01
     WHEEL_M = 0.01  # height per wheel click
     FOLLOW_GAIN = 0.5
+    POINT_STEPS = 10  # the hand closes 1/POINT_STEPS of its distance to the pointer per step (mouse)
+    DRAG_STEPS = 3  # the same for a dragged hand (kinesthetic): it stays near the grab
     lead_horizon = 2  # 1 / FOLLOW_GAIN
+    point_horizon = POINT_STEPS
+    drag_horizon = DRAG_STEPS
 
     def reset(self, obs: np.ndarray | None) -> None:
         super().reset(obs)
@@ -377,7 +386,7 @@ class MetaWorldMapping(EnvMapping):
     def teleop(self, cmd: Command, obs: np.ndarray) -> Any:
         if cmd.pointer is not None:
             target = self.pointer_world(cmd, obs) if cmd.engaged else self.agent_world(obs)
-            return self._with_grip((target - self.agent_world(obs)) / self.ACTION_SCALE, cmd.grip)
+            return self._with_grip((target - self.agent_world(obs)) / (self.ACTION_SCALE * self.POINT_STEPS), cmd.grip)
         return self._with_grip(self._delta(cmd.move, self.agent_world(obs)), cmd.grip)
 
     def idle(self, obs: np.ndarray) -> Any:
@@ -389,7 +398,7 @@ class MetaWorldMapping(EnvMapping):
         return super().act(mode, cmd, obs)
 
     def drag(self, target: np.ndarray, obs: np.ndarray) -> Any:
-        return self._with_grip((target - self.agent_world(obs)) / self.ACTION_SCALE)
+        return self._with_grip((target - self.agent_world(obs)) / (self.ACTION_SCALE * self.DRAG_STEPS))
 
     def move_leader(self, cmd: Command, obs: np.ndarray, leader: np.ndarray) -> np.ndarray:
         if cmd.pointer is not None:

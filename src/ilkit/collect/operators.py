@@ -11,8 +11,8 @@ what the interface does to them.
 
 Defaults (``OPERATORS``). Reaction time: about 0.2 s to a visual cue (simple visual reaction times are
 near 0.2-0.25 s; Welford, "Reaction Times", 1980), less (0.1 s) where the person feels the robot
-through their own hand (kinesthetic) or a leader arm (puppet). Pointing noise: 2 frame pixels (std)
-for the mouse, 1 for a hand or leader (both move with the arm's precision rather than the wrist's).
+through their own hand (kinesthetic) or a leader arm (puppet). Pointing noise: 2 window pixels (std)
+for the mouse, 1 for a hand or leader, in a window that shows the frame twice its size.
 Keyboard intent noise: std 0.1 of a full command before a key is pressed or released; gamepad stick
 noise std 0.05. These are documented modelling choices, not measurements of people.
 """
@@ -43,7 +43,7 @@ class OperatorModel:
     latency_s: float
     """Reaction time: the operator acts on the state this long ago."""
     noise: float
-    """Keyboard and gamepad: std of the intended command; pointers: std of the aim in frame pixels."""
+    """Keyboard and gamepad: std of the intended command; pointers: std of the aim in window pixels."""
     smoothing: float = 1.0
     """Fraction of the way a dragged hand moves to its aim each step (1: none; kinesthetic motion is smooth)."""
 
@@ -63,13 +63,16 @@ OPERATORS: dict[str, OperatorModel] = {
 
 class SyntheticOperator:
     """Produces the ``InputState`` a person modelled by ``model`` would give ``session``'s device, from
-    ``expert``'s actions at delayed states. ``seed`` seeds its noise."""
+    ``expert``'s actions at delayed states. ``seed`` seeds its noise; ``scale`` is the window's pixels per
+    frame pixel (pointing noise is in window pixels, where the person's hand moves the pointer)."""
 
-    def __init__(self, session: RecordSession, expert: Any, model: OperatorModel, *, fps: float, seed: int = 0) -> None:
+    def __init__(self, session: RecordSession, expert: Any, model: OperatorModel, *, fps: float, seed: int = 0,
+                 scale: float = 2.0) -> None:
         if model.interface not in INTERFACES:
             raise IlkitError(f"operator interface {model.interface!r}: use one of {', '.join(INTERFACES)}")
         self.session, self.expert, self.model = session, expert, model
         self.latency = model.latency_steps(fps)
+        self.scale = float(scale)
         self.rng = np.random.default_rng(seed)
         self.mapping, self.device = session.mapping, session.device
         self.keys = session.keys
@@ -130,27 +133,28 @@ class SyntheticOperator:
     def _pointer(self, action: np.ndarray, seen: np.ndarray, pressed: list[str]) -> InputState:
         m, obs = self.mapping, np.asarray(self.session.obs)
         kind = self.model.interface
-        horizon = m.lead_horizon if kind == "puppet" else m.point_horizon if kind == "mouse" else 1
+        horizon = {"puppet": m.lead_horizon, "mouse": m.point_horizon}.get(kind, m.drag_horizon)
+        here = m.agent_world(obs)
         aim = m.expert_target(seen, action, horizon)
         if kind != "mouse":  # a hand or leader moves relative to where the agent is now
-            aim = m.agent_world(obs) + (aim - m.agent_world(seen))
-        if kind == "kinesthetic":
-            start = m.agent_world(obs) if self._aim is None else self._aim
-            aim = start + self.model.smoothing * (aim - start)
-        self._aim = aim
+            aim = here + (aim - m.agent_world(seen))
         wheel = 0.0
         if len(aim) == 3:  # a height: the wheel moves the pointer's plane there, a click at a time
             plane = getattr(m, "plane_z", None)
-            plane = float(m.agent_world(obs)[2]) if plane is None else plane
+            plane = float(here[2]) if plane is None else plane
             wheel = float(np.clip(np.round((aim[2] - plane) / m.WHEEL_M), -3, 3))
-        if kind == "kinesthetic" and not m.grabbing:
-            px = m.geometry.to_pixel(m.agent_world(obs))  # the hand closes on the agent first
-        else:
-            px = m.geometry.to_pixel(aim) + self.rng.normal(0.0, self.model.noise, 2)
+        base = m.geometry.to_pixel(here)
+        offset = m.geometry.to_pixel(aim) + self.rng.normal(0.0, self.model.noise / self.scale, 2) - base
+        if kind == "kinesthetic":  # the hand's motion is smooth: a low-pass on where it pulls, relative to the agent
+            prev = np.zeros(2) if self._aim is None else self._aim
+            offset = prev + self.model.smoothing * (offset - prev)
+            if not m.grabbing:
+                offset = np.zeros(2)  # the hand closes on the agent first
+        self._aim = offset
+        px = base + offset
         buttons = {1}
         if self._grip_toggle(action):
-            buttons.add(3) if not getattr(self, "_right", False) else None
-        self._right = 3 in buttons
+            buttons.add(3)
         return InputState(pressed=tuple(pressed), pointer=(float(px[0]), float(px[1])), buttons=frozenset(buttons), wheel=wheel)
 
 

@@ -59,13 +59,13 @@ def interface_of(mode: str, device: str) -> str:
     return INTERFACE_OF_MODE.get(mode, device)
 
 
-def setup(cfg: RecordConfig) -> tuple[Any, EnvMapping, Any, KeyTable]:
+def setup(cfg: RecordConfig, *, connected: bool = True) -> tuple[Any, EnvMapping, Any, KeyTable]:
     """The env (rgb_array), its mapping, the device and the key table for ``cfg``; one-line errors for a
-    mode or device the env refuses."""
+    mode or device the env refuses, and (``connected``) for a gamepad that is not plugged in."""
     env = make_env(cfg.env, render_mode="rgb_array", **cfg.env_kwargs)
     mapping = mapping_for(cfg.env, env)
     mapping.check(cfg.mode, cfg.device)
-    if cfg.device == "gamepad":
+    if cfg.device == "gamepad" and connected:
         from ilkit.collect.devices import require_gamepad
 
         require_gamepad()

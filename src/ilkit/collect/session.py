@@ -80,13 +80,15 @@ class RecordSession:
 
     ``seed``: the first episode seed; episode i of the dataset uses ``seed + i``, so a resumed dataset goes
     on where it stopped. ``interface`` and ``source`` go into each episode's metadata (a person: source
-    ``human``; a synthetic operator: ``expert``). ``record_frames``: also store the camera frame of every
+    ``human``; a synthetic operator: ``expert``). ``redo_discarded``: a discarded episode is redone on its
+    seed (a person's redo); False moves on to the next seed (a synthetic operator, whose failures on a
+    seed would repeat). ``record_frames``: also store the camera frame of every
     step (``observation.image``, which the dataset must declare), with the person's hand in view while
     they drag. ``clock`` is injectable for tests."""
 
     def __init__(self, env: gym.Env, mapping: EnvMapping, device: Device, dataset: Dataset, keys: KeyTable, *, mode: str,
                  episodes: int, seed: int = 0, operator: str = "", interface: str, source: str = "human",
-                 end_on_success: bool = True, record_frames: bool = False, extra_tags: dict[str, Any] | None = None,
+                 end_on_success: bool = True, record_frames: bool = False, redo_discarded: bool = True, extra_tags: dict[str, Any] | None = None,
                  clock: Callable[[], float] = time.perf_counter) -> None:
         if episodes < 1:
             raise IlkitError(f"--episodes must be >= 1, got {episodes}")
@@ -96,6 +98,8 @@ class RecordSession:
         self.mode, self.episodes, self.seed, self.operator = mode, int(episodes), int(seed), operator
         self.interface, self.source, self.end_on_success = interface, source, bool(end_on_success)
         self.record_frames, self.extra_tags, self.clock = record_frames, dict(extra_tags or {}), clock
+        self.redo_discarded = redo_discarded
+        self.skipped = 0  # discarded seeds not redone (``redo_discarded=False``)
         self.saved = 0
         self.discarded = 0
         self.attempts = 0  # discarded attempts at the current episode
@@ -111,7 +115,7 @@ class RecordSession:
         return self.phase == "done"
 
     def _new_episode(self) -> _Episode:
-        ep = _Episode(seed=self.seed + len(self.dataset))
+        ep = _Episode(seed=self.seed + len(self.dataset) + self.skipped)
         self.obs, _ = self.env.reset(seed=ep.seed)
         self.mapping.reset(self.obs)
         self.phase = "reset"
@@ -156,7 +160,8 @@ class RecordSession:
             if self.phase in ("recording", "paused", "review") and self.ep.actions:
                 self.discarded += 1
                 self.attempts += 1
-            self.message = f"discarded ({key}): redo the episode"
+                self.skipped += 0 if self.redo_discarded else 1
+            self.message = f"discarded ({key}): redo the episode" if self.redo_discarded else f"discarded ({key})"
             self.ep = self._new_episode()
         elif action == "save":
             if self.phase == "reset":

@@ -103,8 +103,8 @@ class Window:
                           wheel=wheel, axes=axes, pad_buttons=pad_buttons, time=time.perf_counter(), closed=closed)
 
     def _to_frame(self, pos: tuple[int, int]) -> tuple[float, float] | None:
-        u, v = pos[0] / self.scale, pos[1] / self.scale
-        return (u, v) if 0 <= u < self.frame_w and 0 <= v < self.frame_h else None
+        u, v = (pos[0] + 0.5) / self.scale - 0.5, (pos[1] + 0.5) / self.scale - 0.5  # pixel centres (ilkit.envs.geometry)
+        return (u, v) if -0.5 <= u < self.frame_w - 0.5 and -0.5 <= v < self.frame_h - 0.5 else None
 
     def show(self, frame: np.ndarray, lines: list[str]) -> None:
         """Draws ``frame`` (H, W, 3) uint8 scaled, and ``lines`` of text in the side panel."""

@@ -7,7 +7,7 @@ needs to turn the mouse into a world target, or to draw the agent's world positi
 - ``fork``, ``fork-discrete``: world (x, y) of the road (D = 2); ``draw_fork``'s picture, y up the frame.
 - ``pusht``: gym-pusht's 512 x 512 table (D = 2); ``size`` x ``size`` frames, y down the frame (no flip).
 - ``metaworld/<task>``: xyz metres (D = 3); a pinhole projection through the env's camera (``corner2``),
-  rows flipped as ``MetaWorldEnv.render`` flips them; pixels back to the world on a horizontal plane.
+  turned by 180 degrees as ``MetaWorldEnv.render`` turns them; pixels back to the world on a horizontal plane.
 
 Pixels are ``(u, v)`` = (column, row), origin top-left, as floats whose integer values are pixel
 centres: ``frame[round(v), round(u)]`` is the pixel under a point, and a pixel spans +-0.5 around its
@@ -113,9 +113,9 @@ class MetaWorldGeometry:
 
     MuJoCo's camera looks along -z of its frame with y up, focal length ``f = (H / 2) / tan(fovy / 2)``
     pixels. Gymnasium's renderer returns that picture with the camera's +y up the frame, and
-    ``MetaWorldEnv.render`` then flips its rows, so here ``v`` grows with the camera's +y (``u`` with its +x).
-    ``corner2`` is mounted with its +y pointing down in the world: the flip sets the table upright, mirrored
-    left to right. The camera's pose is read from the live simulation at every call.
+    ``MetaWorldEnv.render`` turns it by 180 degrees (``corner2`` is mounted upside down), so here ``v`` grows
+    with the camera's +y and ``u`` against its +x. The camera's pose is read from the live simulation at
+    every call.
     """
 
     def __init__(self, env: MetaWorldEnv) -> None:
@@ -141,7 +141,7 @@ class MetaWorldGeometry:
         cam = (_points(world, 3, "world") - centre) @ rot  # (..., 3) in the camera's frame
         depth = -cam[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            uv = np.stack([w / 2 - 0.5 + f * cam[..., 0] / depth, h / 2 - 0.5 + f * cam[..., 1] / depth], axis=-1)
+            uv = np.stack([w / 2 - 0.5 - f * cam[..., 0] / depth, h / 2 - 0.5 + f * cam[..., 1] / depth], axis=-1)
         return np.where((depth > 0)[..., None], uv, np.nan)
 
     def to_world(self, pixel: np.ndarray, *, z: float | np.ndarray | None = None) -> np.ndarray:
@@ -152,7 +152,7 @@ class MetaWorldGeometry:
         height = np.asarray(self._base.get_endeff_pos()[2] if z is None else z, dtype=np.float64)
         centre, rot, f = self._camera()
         h, w = self.frame_shape
-        ray = np.stack([(q[..., 0] - (w / 2 - 0.5)) / f, (q[..., 1] - (h / 2 - 0.5)) / f, -np.ones(q.shape[:-1])], axis=-1)
+        ray = np.stack([((w / 2 - 0.5) - q[..., 0]) / f, (q[..., 1] - (h / 2 - 0.5)) / f, -np.ones(q.shape[:-1])], axis=-1)
         ray = ray @ rot.T  # (..., 3) in the world
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (height - centre[2]) / ray[..., 2]

@@ -152,8 +152,8 @@ class MetaWorldEnv(gym.Wrapper):
 
     def render(self) -> np.ndarray | None:
         frame = self.env.render()
-        # Meta-World's offscreen frames come out upside down.
-        return None if frame is None else np.ascontiguousarray(np.asarray(frame)[::-1])
+        # corner2 is mounted upside down: its frames come out turned by 180 degrees (rows and columns).
+        return None if frame is None else np.ascontiguousarray(np.asarray(frame)[::-1, ::-1])
 
 
 class MetaWorldExpert:
