@@ -137,6 +137,33 @@ def bench_suite(
     _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
 
 
+@bench_app.command("interfaces", cls=LegacyCommand)
+def bench_interfaces(
+    envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default fork,metaworld/push-v3)."),
+    interfaces: Optional[str] = typer.Option(None, "--interfaces", help="Comma-separated: scripted, keyboard, gamepad, mouse, kinesthetic, puppet (default all)."),
+    demos: Optional[str] = typer.Option(None, "--demos", help="Comma-separated demo counts (default 10,50)."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="The head trained on every row (default mdn)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per row (default 50)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demos and runs; demos are reused (default runs/bench-interfaces)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Demos from each interface (synthetic operators) -> one head -> success against the expert
+    (settings: ilkit.bench.interfaces.InterfacesConfig)."""
+    from ilkit.bench.interfaces import InterfacesConfig, render_text, run_interfaces
+    from ilkit.config import save
+
+    cfg = resolve(InterfacesConfig, config, sets, {"envs": _names(envs, "--envs"), "interfaces": _names(interfaces, "--interfaces"),
+                                                   "demos": list(parse_list(demos, int, "--demos")) if demos else None,
+                                                   "policy.head": policy, "episodes": episodes, "seed": seed,
+                                                   "out": str(out) if out else None})
+    save(cfg, Path(cfg.out) / "bench.json")
+    rows = run_interfaces(cfg, log=None if json_out else typer.echo)
+    _out({"bench": "interfaces", "rows": rows}, json_out, render_text(rows, cfg))
+
+
 @bench_app.command("multimodal", cls=LegacyCommand)
 def bench_multimodal(
     out: Path = typer.Option(Path("runs/bench-multimodal"), "--out", help="Demos, runs, results.json and figures go here."),

@@ -20,7 +20,8 @@ noise std 0.05. These are documented modelling choices, not measurements of peop
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -167,3 +168,32 @@ def operate(session: RecordSession, operator: SyntheticOperator, *, max_steps: i
         session.step(operator.input())
     raise IlkitError(f"synthetic {operator.model.interface} operator: {session.saved} of {session.episodes} episodes after {max_steps} steps "
                      f"({session.discarded} failed and were discarded)")
+
+
+def record_with_operator(env_name: str, out: str | Path, interface: str, episodes: int, *, seed: int = 0,
+                         fps: float | None = None, env_kwargs: dict[str, Any] | None = None, model: OperatorModel | None = None,
+                         max_steps: int | None = None) -> RecordSession:
+    """Records ``episodes`` successful episodes of ``env_name``'s scripted expert through ``interface``
+    (``OPERATORS[interface]`` unless ``model``) into dataset ``out`` (created, or appended to), through the
+    recorder's own session. ``fps`` is the control rate the person records at (latency in steps follows
+    from it; default the recorder's). Failed episodes are discarded and the next seed is tried.
+    Returns the finished session (saved and discarded counts)."""
+    from ilkit.collect.record import RecordConfig, default_fps, interface_of, open_dataset, setup
+    from ilkit.envs.registry import make_expert
+
+    if interface not in MODE_OF:
+        raise IlkitError(f"interface {interface!r}: use one of {', '.join(MODE_OF)}")
+    mode, device_name = MODE_OF[interface]
+    cfg = RecordConfig(env=env_name, mode=mode, device=device_name, episodes=episodes, seed=seed,
+                       env_kwargs=dict(env_kwargs or {}), resume=(Path(out) / "meta" / "info.json").is_file())
+    env, mapping, device, keys = setup(cfg, connected=False)
+    model = model or OPERATORS[interface]
+    rate = fps if fps is not None else default_fps(env)
+    ds = open_dataset(cfg, out, env)
+    session = RecordSession(env, mapping, device, ds, keys, mode=mode, episodes=episodes, seed=seed, operator=f"model:{interface}",
+                            interface=interface_of(mode, device_name), source="expert", redo_discarded=False,
+                            extra_tags={"operator_model": asdict(model), "latency_steps": model.latency_steps(rate), "control_fps": rate})
+    operator = SyntheticOperator(session, make_expert(env_name, env), model, fps=rate, seed=seed)
+    operate(session, operator, max_steps=max_steps or 2000 * episodes + 20_000)
+    env.close()
+    return session

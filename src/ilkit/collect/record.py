@@ -55,6 +55,11 @@ class RecordConfig:
     """Env options (``--env-kwargs k=v``), e.g. ``size=96`` for a smaller Meta-World render."""
 
 
+def default_fps(env: Any) -> float:
+    """The recorder's control rate for ``env``: its own rate, at most 30 steps a second."""
+    return min(30.0, float(env.metadata.get("render_fps") or 10))
+
+
 def interface_of(mode: str, device: str) -> str:
     return INTERFACE_OF_MODE.get(mode, device)
 
@@ -133,7 +138,7 @@ def record(cfg: RecordConfig, out: str | Path, *, screenshot: str | Path | None 
 
     env, mapping, device, keys = setup(cfg)
     ds = open_dataset(cfg, out, env)
-    fps = cfg.fps if cfg.fps is not None else min(30.0, float(env.metadata.get("render_fps") or 10))
+    fps = cfg.fps if cfg.fps is not None else default_fps(env)
     session = RecordSession(env, mapping, device, ds, keys, mode=cfg.mode, episodes=cfg.episodes, seed=cfg.seed,
                             operator=cfg.operator, interface=interface_of(cfg.mode, cfg.device), source="human",
                             end_on_success=cfg.end_on_success, record_frames=cfg.record_frames)
