@@ -43,8 +43,8 @@ class RecordConfig:
     """Who records (stored with every episode)."""
     fps: float | None = None
     """Control steps a second (default: the env's rate, at most 30)."""
-    scale: float = 2.0
-    """Window pixels per frame pixel."""
+    scale: float | None = None
+    """Window pixels per frame pixel (default: the frame about 720 pixels tall, at most 3 times its size)."""
     end_on_success: bool = True
     """The env's success ends and saves the episode at once."""
     record_frames: bool = False
@@ -96,6 +96,7 @@ def open_dataset(cfg: RecordConfig, out: str | Path, env: Any) -> Dataset:
     out = Path(out)
     info = dataset_info_for(cfg.env, env, cfg.env_kwargs)
     if cfg.record_frames:
+        env.reset(seed=cfg.seed)
         frame = env.render()
         info.features[IMAGE] = Feature("uint8", tuple(frame.shape))
     exists = (out / "meta" / "info.json").is_file()
@@ -143,15 +144,20 @@ def record(cfg: RecordConfig, out: str | Path, *, screenshot: str | Path | None 
                             operator=cfg.operator, interface=interface_of(cfg.mode, cfg.device), source="human",
                             end_on_success=cfg.end_on_success, record_frames=cfg.record_frames)
     frame = session.display_frame()
-    title = f"ilkit record {cfg.env} · {cfg.mode} · {cfg.device}"
-    window = Window(title, frame.shape[:2], scale=cfg.scale)
+    title = f"ilkit record {cfg.env} - {cfg.mode} - {cfg.device}"
+    scale = cfg.scale if cfg.scale is not None else min(3.0, 720 / frame.shape[0])
+    window = Window(title, frame.shape[:2], scale=scale)
+
+    shots = []
 
     def shot(w: Window, n: int) -> None:
         if screenshot is not None and n == 5:
-            w.save(screenshot)
+            shots.append(w.save(screenshot))
 
     try:
         stats = drive(session, window, fps, lambda view, dfps: overlay_lines(view, keys, dfps, title), max_steps=max_steps, on_frame=shot)
+        if screenshot is not None and not shots:  # fewer than 5 frames: the last one
+            window.save(screenshot)
     finally:
         window.close()
         env.close()
