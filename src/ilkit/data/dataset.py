@@ -11,6 +11,10 @@ processes collecting into one dataset interleave their episodes rather than over
 On load, a truncated last jsonl line, an orphan temporary file, or a parquet file without its jsonl line
 is reported (one line each, also kept in ``Dataset.problems``) and ignored. Anything else that disagrees
 with the schema is an error naming the dataset, the episode and the field.
+
+``ilkit edit`` (``ilkit.data.edit``) never changes these files: it swaps in a new directory under the
+same lock, so a writer that waited for the lock checks that its episodes.jsonl is still the dataset's
+(``open_locked_log``) and rereads the log when it is not.
 """
 
 from __future__ import annotations
@@ -102,6 +106,41 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def edit_backup_path(root: Path) -> Path:
+    """Where an edit that cannot swap directories atomically keeps the original for a moment:
+    ``PARENT/.NAME.edit-backup``."""
+    return root.parent / f".{root.name}.edit-backup"
+
+
+def _file_id(st: os.stat_result) -> tuple[int, int]:
+    return st.st_dev, st.st_ino
+
+
+def open_locked_log(root: Path) -> tuple[BinaryIO, bool]:
+    """``root``'s meta/episodes.jsonl opened for appending under its exclusive lock (released when the
+    file closes), and whether the file was replaced while this waited for the lock (an edit swapped in a
+    new directory: the lock then is taken again on the new file)."""
+    path = root / "meta" / "episodes.jsonl"
+    replaced = False
+    while True:
+        try:
+            f = open(path, "ab")
+        except FileNotFoundError:
+            raise IlkitError(f"dataset {root}: meta/episodes.jsonl is gone (the directory was moved or removed, "
+                             "or an edit is swapping it in); open the dataset again") from None
+        try:
+            lock_file(f)
+            if _file_id(os.fstat(f.fileno())) == _file_id(os.stat(path)):
+                return f, replaced
+        except FileNotFoundError:
+            pass  # renamed away after we opened it: take the new one
+        except BaseException:
+            f.close()
+            raise
+        f.close()
+        replaced = True
+
+
 def _check_array(name: str, where: str, arr: np.ndarray, feat: Feature, length: int) -> np.ndarray:
     """Validates one per-step array against its feature and returns it in the schema's dtype."""
     arr = np.asarray(arr)
@@ -141,6 +180,10 @@ class Dataset:
         self.root = Path(root)
         info_path = self.root / "meta" / "info.json"
         if not self.root.is_dir():
+            backup = edit_backup_path(self.root)
+            if not self.root.exists() and backup.is_dir():
+                raise IlkitError(f"dataset {self.root}: no such directory, but an edit was interrupted: the original is at "
+                                 f"{backup} (rename it back to {self.root.name})")
             raise IlkitError(f"dataset {self.root}: {'a file, not a dataset directory' if self.root.exists() else 'no such directory'}")
         if not info_path.is_file():
             raise IlkitError(f"dataset {self.root}: missing meta/info.json (not an ilkit dataset?)")
@@ -149,6 +192,9 @@ class Dataset:
         self.problems: list[str] = []
         self.episodes: list[EpisodeMeta] = []
         self._good_jsonl_bytes = 0
+        self.log_id: tuple[int, int] | None = None
+        """(device, inode) of meta/episodes.jsonl when it was last read: an edit that swaps in a new
+        directory changes it."""
         self._scan()
 
     # ---- creation -------------------------------------------------------------------------------------
@@ -183,7 +229,11 @@ class Dataset:
     def _scan(self) -> None:
         jsonl = self.root / "meta" / "episodes.jsonl"
         data = self.root / "data"
-        raw = jsonl.read_bytes() if jsonl.exists() else b""
+        raw, self.log_id = b"", None
+        if jsonl.exists():
+            with open(jsonl, "rb") as f:  # the identity and the bytes of one file, even if it is swapped meanwhile
+                self.log_id = _file_id(os.fstat(f.fileno()))
+                raw = f.read()
         lines = raw.split(b"\n")
         tail = lines.pop()  # bytes after the last newline: empty unless the last write was cut
         good = 0
@@ -257,8 +307,8 @@ class Dataset:
         Appends are one at a time across processes: each holds an exclusive lock on meta/episodes.jsonl
         while it writes, and first takes in the episodes another writer committed since this object last
         read the log, so two writers never write the same index."""
-        with open(self.root / "meta" / "episodes.jsonl", "ab") as log_file:
-            lock_file(log_file)  # released when the file closes
+        log_file, _ = open_locked_log(self.root)
+        with log_file:  # the lock is released when the file closes
             self._catch_up()
             return self._append(log_file, obs, action, reward, terminated, truncated, source=source, interface=interface,
                                 success=success, seed=seed, tags=tags, extra=extra)
@@ -318,8 +368,10 @@ class Dataset:
         """Under the append lock: rereads the log if another writer committed lines since this object read
         it, then drops a truncated last line (a writer killed mid-append) so that the next line starts cleanly."""
         jsonl = self.root / "meta" / "episodes.jsonl"
-        size = jsonl.stat().st_size
-        if size < self._good_jsonl_bytes or (size > self._good_jsonl_bytes and b"\n" in _read_from(jsonl, self._good_jsonl_bytes)):
+        st = jsonl.stat()
+        size = st.st_size
+        if (_file_id(st) != self.log_id or size < self._good_jsonl_bytes  # (another file: an edit renumbered the episodes)
+                or (size > self._good_jsonl_bytes and b"\n" in _read_from(jsonl, self._good_jsonl_bytes))):
             self.episodes, self.problems = [], []
             self._scan()
         if jsonl.stat().st_size != self._good_jsonl_bytes:
