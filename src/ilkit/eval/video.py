@@ -10,13 +10,22 @@ import numpy as np
 from ilkit.errors import IlkitError
 
 
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+def check_video_path(path: str | Path) -> Path:
+    """``path`` as a Path if ``save_video`` can write it (checked before any work), else a one-line error."""
+    path = Path(path)
+    if path.suffix not in VIDEO_SUFFIXES:
+        raise IlkitError(f"--video {path}: use a .mp4 or .gif path")
+    return path
+
+
 def save_video(episodes: Sequence[Sequence[np.ndarray]], path: str | Path, fps: float = 10) -> Path:
     """Writes the frames of several episodes one after another (a short black gap between them)."""
     import imageio.v2 as imageio
 
-    path = Path(path)
-    if path.suffix not in (".mp4", ".gif"):
-        raise IlkitError(f"--video {path}: use a .mp4 or .gif path")
+    path = check_video_path(path)
     frames = [f for ep in episodes for f in list(ep) + [np.zeros_like(ep[-1])] * 3 if len(ep)]
     if not frames:
         raise IlkitError("no frames were rendered (does the env support render_mode='rgb_array'?)")
