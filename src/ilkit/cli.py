@@ -74,6 +74,46 @@ def info(
 
 
 @app.command(cls=LegacyCommand)
+def replay(
+    dataset: Path = typer.Argument(..., help="Dataset directory."),
+    episode: int = typer.Option(..., "--episode", help="Episode index to replay."),
+    video: Optional[Path] = typer.Option(None, "--video", help="Save the replayed frames as .mp4 or .gif."),
+    json_out: bool = JsonOut,
+) -> None:
+    """Replay an episode's actions from its seed and report where the states diverge from the recording."""
+    from ilkit.eval.replay import replay_episode
+
+    rep = replay_episode(dataset, episode, video=video)
+    head = f"episode {rep.episode} (seed {rep.seed})"
+    if not rep.replayable:
+        text = f"{head}: not replayable: {rep.reason}"
+    else:
+        where = ("no divergence" if rep.first_divergence is None else
+                 f"diverges at step {rep.first_divergence} (obs dims {', '.join(map(str, rep.divergence_dims))})")
+        text = (f"{head}: replayed {rep.steps_replayed} of {rep.steps_recorded} steps, {where}, max |diff| {rep.max_abs_diff:.3g}; "
+                f"success recorded {rep.recorded_success}, replayed {rep.replayed_success}; env ended {rep.env_end}")
+        text += f"\nvideo: {rep.video}" if rep.video else ""
+    _out(rep.to_json(), json_out, text)
+
+
+@app.command(cls=LegacyCommand)
+def edit(
+    dataset: Path = typer.Argument(..., help="Dataset directory."),
+    delete_episodes: str = typer.Option(..., "--delete-episodes", help="Episode indices to delete, e.g. 3,7; the rest are "
+                                        "renumbered from 0. Any wrong index deletes nothing."),
+    json_out: bool = JsonOut,
+) -> None:
+    """Delete episodes from a dataset crash-safely (an edited copy is built, checked, then swapped in)."""
+    from ilkit.cli_common import parse_list
+    from ilkit.data.edit import delete_episodes as run_delete
+
+    rep = run_delete(dataset, parse_list(delete_episodes, int, "--delete-episodes"))
+    deleted, left = ("episode" if count == 1 else "episodes" for count in (len(rep.deleted), rep.kept))
+    _out(rep.to_json(), json_out, f"deleted {deleted} {', '.join(map(str, rep.deleted))} from {rep.path}: {rep.kept} {left} "
+                                  f"({rep.steps_after} of {rep.steps_before} steps) left, renumbered from 0")
+
+
+@app.command(cls=LegacyCommand)
 def train(
     dataset: Path = typer.Argument(..., help="Dataset directory."),
     out: Path = typer.Option(..., "--out", help="Run directory for the checkpoint, metrics.csv and train.json."),
