@@ -164,6 +164,23 @@ def bench_interfaces(
     _out({"bench": "interfaces", "rows": rows}, json_out, render_text(rows, cfg))
 
 
+@bench_app.command("recorder", cls=LegacyCommand)
+def bench_recorder(
+    envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default fork,metaworld/push-v3)."),
+    seconds: Optional[float] = typer.Option(None, "--seconds", help="Wall time per row (default 10)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """The recorder window's control and display rates per env and render size, under keyboard teleop
+    (settings: ilkit.bench.recorder.RecorderConfig)."""
+    from ilkit.bench.recorder import RecorderConfig, render_text, run_recorder
+
+    cfg = resolve(RecorderConfig, config, sets, {"envs": _names(envs, "--envs"), "seconds": seconds})
+    rows = run_recorder(cfg)
+    _out({"bench": "recorder", "rows": rows}, json_out, render_text(rows))
+
+
 @bench_app.command("multimodal", cls=LegacyCommand)
 def bench_multimodal(
     out: Path = typer.Option(Path("runs/bench-multimodal"), "--out", help="Demos, runs, results.json and figures go here."),

@@ -60,12 +60,16 @@ class KeyTable:
         out["intervene"] = self.intervene
         return {**out, **self.controls}
 
-    def lines(self) -> list[str]:
-        """The table as text, one ``name  key[ or key]`` per line."""
+    def rows(self) -> list[tuple[str, str]]:
+        """(name, ``key[ or key]``) pairs: episode actions, the take-over control, then the device's controls."""
         rows = [(name, " or ".join(keys) + (" (hold)" if name == "pause" else "")) for name, keys in self.episode.items()]
         if self.intervene is not None:
             rows.append(("intervene", f"{self.intervene} (take over)"))
-        rows += list(self.controls.items())
+        return rows + list(self.controls.items())
+
+    def lines(self) -> list[str]:
+        """The table as text, one ``name  key[ or key]`` per line."""
+        rows = self.rows()
         width = max(len(n) for n, _ in rows)
         return [f"{n:<{width}}  {k}" for n, k in rows]
 

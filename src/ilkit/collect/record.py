@@ -116,7 +116,13 @@ def overlay_lines(view: View, keys: KeyTable, display_fps: float, title: str) ->
              f"time {view.elapsed_s:5.1f} s   steps {view.steps}", f"control {view.fps:4.1f} fps   display {display_fps:4.1f} fps"]
     if view.message:
         lines.append("!" + view.message[:38])
-    return lines + [""] + keys.lines()
+    return lines + [""] + [f"{name}\t{key}" for name, key in keys.rows()]
+
+
+def background_renderer(env: Any) -> Any:
+    """The env's snapshot renderer (``frame_renderer()``, MuJoCo envs) for drawing off the control loop, else None."""
+    make = getattr(env, "frame_renderer", None)
+    return make() if callable(make) else None
 
 
 @dataclass
@@ -155,7 +161,8 @@ def record(cfg: RecordConfig, out: str | Path, *, screenshot: str | Path | None 
             shots.append(w.save(screenshot))
 
     try:
-        stats = drive(session, window, fps, lambda view, dfps: overlay_lines(view, keys, dfps, title), max_steps=max_steps, on_frame=shot)
+        stats = drive(session, window, fps, lambda view, dfps: overlay_lines(view, keys, dfps, title), max_steps=max_steps, on_frame=shot,
+                      background=background_renderer(env))
         if screenshot is not None and not shots:  # fewer than 5 frames: the last one
             window.save(screenshot)
     finally:

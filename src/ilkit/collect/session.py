@@ -233,10 +233,15 @@ class RecordSession:
         return self.mapping.camera_frame(np.asarray(frame), self.mode)
 
     def display_frame(self) -> np.ndarray:
+        """The env's frame as the person sees it (the hand in view, the puppet's leader drawn)."""
         frame = self.env.render()
         if frame is None:
             raise IlkitError("the env renders no frames (render_mode='rgb_array' is needed to record or show it)")
-        return self.mapping.display_frame(np.asarray(frame), self.mode)
+        return self.decorate(np.asarray(frame))
+
+    def decorate(self, frame: np.ndarray) -> np.ndarray:
+        """``frame`` (rendered now or from a recent snapshot) with what the person sees drawn over it."""
+        return self.mapping.display_frame(frame, self.mode)
 
     def view(self) -> View:
         ep = self.ep

@@ -3,14 +3,17 @@
 ``Window.poll()`` turns pygame's events into an ``InputState`` (keys as X keysym names, the pointer in
 frame pixels, mouse buttons and wheel, gamepad axes and buttons); ``Window.show(frame, lines)`` draws a
 frame, scaled, with a side panel of text. ``drive`` runs a session (anything with ``step(InputState)``,
-``display_frame()`` and ``done``) at a fixed control rate: input is sampled and the env stepped every
-control step, and a frame is drawn only when the time since the last one is at least twice what a
-frame costs, so a slow renderer drops frames instead of slowing control. Headless it runs under
+``display_frame()``, ``decorate(frame)`` and ``done``) at a fixed control rate: input is sampled and the
+env stepped every control step; frames are drawn in a background thread where the env can render from a
+state snapshot (MuJoCo), else only when the time since the last one is at least twice what a frame
+costs, so a slow renderer drops frames instead of slowing control. Headless it runs under
 ``SDL_VIDEODRIVER=dummy`` (tests post events to pygame's queue); under Xvfb it is a real X window.
 """
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,11 +47,15 @@ class Session(Protocol):
 
     def display_frame(self) -> np.ndarray: ...
 
+    def decorate(self, frame: np.ndarray) -> np.ndarray: ...
+
 
 class Window:
     """A pygame window of one frame size (``frame_shape`` (H, W)) shown ``scale`` times larger, plus a text panel."""
 
     def __init__(self, title: str, frame_shape: tuple[int, int], scale: float = 2.0) -> None:
+        # A software window surface: SDL's accelerated one takes a GL context that MuJoCo's EGL renderer then cannot.
+        os.environ.setdefault("SDL_FRAMEBUFFER_ACCELERATION", "0")
         pygame = require("pygame", "teleop", "ilkit record")
         self.pg = pygame
         pygame.display.init()
@@ -107,7 +114,8 @@ class Window:
         return (u, v) if -0.5 <= u < self.frame_w - 0.5 and -0.5 <= v < self.frame_h - 0.5 else None
 
     def show(self, frame: np.ndarray, lines: list[str]) -> None:
-        """Draws ``frame`` (H, W, 3) uint8 scaled, and ``lines`` of text in the side panel."""
+        """Draws ``frame`` (H, W, 3) uint8 scaled, and ``lines`` of text in the side panel (a line starting
+        with ``!`` is highlighted; a tab splits a line into two columns)."""
         pg = self.pg
         surf = pg.surfarray.make_surface(np.ascontiguousarray(np.asarray(frame, np.uint8).transpose(1, 0, 2)))
         if surf.get_size() != (self.view_w, self.view_h):
@@ -117,7 +125,8 @@ class Window:
         y = 10
         for line in lines:
             colour = (250, 200, 90) if line.startswith("!") else (230, 230, 230)
-            self.screen.blit(self.font.render(line.lstrip("!"), True, colour), (self.view_w + 12, y))
+            for k, part in enumerate(line.lstrip("!").split("\t")[:2]):
+                self.screen.blit(self.font.render(part, True, colour), (self.view_w + 12 + 110 * k, y))
             y += 20
         pg.display.flip()
 
@@ -137,6 +146,12 @@ class DriveStats:
     control_steps: int
     frames_shown: int
     seconds: float
+    frame_seconds: float = 0.0
+    """Time spent rendering and drawing the frames shown."""
+
+    @property
+    def frame_ms(self) -> float:
+        return 1000.0 * self.frame_seconds / max(self.frames_shown, 1)
 
     @property
     def control_fps(self) -> float:
@@ -147,33 +162,112 @@ class DriveStats:
         return self.frames_shown / max(self.seconds, 1e-9)
 
 
+class FrameWorker:
+    """Renders frames in a background thread from state snapshots (``renderer.snapshot()`` in the control
+    thread, ``renderer.render(snapshot)`` in the worker), so a slow renderer never holds up control."""
+
+    def __init__(self, renderer: Any) -> None:
+        self.renderer = renderer
+        self._cv = threading.Condition()
+        self._job: Any = None
+        self._frame: np.ndarray | None = None
+        self._busy, self._stop = False, False
+        self.seconds = 0.0
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._loop, name="ilkit-frames", daemon=True)
+        self._thread.start()
+
+    @property
+    def busy(self) -> bool:
+        return self._busy
+
+    def submit(self) -> None:
+        """Starts rendering the env's state now (no-op while a frame is in flight)."""
+        if self._busy:
+            return
+        job = self.renderer.snapshot()
+        with self._cv:
+            self._job, self._busy = job, True
+            self._cv.notify()
+
+    def take(self) -> np.ndarray | None:
+        """The newest finished frame, once (None: none since the last take)."""
+        if self.error is not None:
+            raise IlkitError(f"background rendering failed: {type(self.error).__name__}: {self.error}")
+        with self._cv:
+            frame, self._frame = self._frame, None
+        return frame
+
+    def _loop(self) -> None:
+        while True:
+            with self._cv:
+                while self._job is None and not self._stop:
+                    self._cv.wait()
+                if self._stop:
+                    return
+                job, self._job = self._job, None
+            t0 = time.perf_counter()
+            try:
+                frame = self.renderer.render(job)
+            except BaseException as e:  # noqa: BLE001 - reported by take() in the control thread
+                self.error = e
+                frame = None
+            with self._cv:
+                self.seconds += time.perf_counter() - t0
+                self._frame, self._busy = frame, False
+
+    def close(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._thread.join(timeout=5)
+
+
 def drive(session: Session, window: Window, fps: float, overlay: Callable[[Any, float], list[str]],
-          *, max_steps: int | None = None, on_frame: Callable[[Window, int], None] | None = None) -> DriveStats:
+          *, max_steps: int | None = None, on_frame: Callable[[Window, int], None] | None = None,
+          background: Any = None) -> DriveStats:
     """Runs ``session`` in ``window`` at ``fps`` control steps a second until it is done (or ``max_steps``).
 
     ``overlay(view, display_fps)`` gives the panel's lines for the view a step returned. Input is
-    sampled and stepped every control step; a frame is drawn only when at least twice its own cost has
-    passed since the last one (frames are dropped, control is not slowed). ``on_frame(window, n)`` is
-    called after each frame shown (screenshots)."""
+    sampled and stepped every control step. Frames: with ``background`` (a renderer with ``snapshot()``
+    and ``render(snapshot)``, e.g. ``MetaWorldEnv.frame_renderer()``) they are drawn in a background
+    thread from the state at their start, and shown when ready; otherwise a frame is drawn in the loop
+    only when at least twice its own cost has passed since the last one. Either way frames are dropped,
+    control is not slowed. ``on_frame(window, n)`` is called after each frame shown (screenshots)."""
     if fps <= 0:
         raise IlkitError(f"--fps must be > 0, got {fps}")
     period = 1.0 / fps
-    cost, last_frame, shown, steps = 0.0, -1e9, 0, 0
+    cost, last_frame, shown, steps, drawing = 0.0, -1e9, 0, 0, 0.0
     start = time.perf_counter()
-    view = None
-    while not session.done and (max_steps is None or steps < max_steps):
-        t0 = time.perf_counter()
-        view = session.step(window.poll())
-        steps += 1
-        if t0 - last_frame >= 2.0 * cost or session.done:
-            r0 = time.perf_counter()
-            window.show(session.display_frame(), overlay(view, shown / max(r0 - start, 1e-9)))
-            cost = 0.7 * cost + 0.3 * (time.perf_counter() - r0) if shown else time.perf_counter() - r0
-            last_frame = t0
-            shown += 1
-            if on_frame is not None:
-                on_frame(window, shown)
-        if hasattr(session, "display_fps"):
-            session.display_fps = shown / max(time.perf_counter() - start, 1e-9)
-        time.sleep(max(0.0, t0 + period - time.perf_counter()))
-    return DriveStats(control_steps=steps, frames_shown=shown, seconds=time.perf_counter() - start)
+    worker = FrameWorker(background) if background is not None else None
+    try:
+        while not session.done and (max_steps is None or steps < max_steps):
+            t0 = time.perf_counter()
+            view = session.step(window.poll())
+            steps += 1
+            frame = None
+            if worker is not None:
+                frame = worker.take()
+                if frame is not None:
+                    frame = session.decorate(frame)
+                if not session.done:
+                    worker.submit()
+            elif t0 - last_frame >= 2.0 * cost or session.done:
+                r0 = time.perf_counter()
+                frame = session.display_frame()
+                took = time.perf_counter() - r0
+                cost, drawing = (0.7 * cost + 0.3 * took if shown else took), drawing + took
+                last_frame = t0
+            if frame is not None:
+                window.show(frame, overlay(view, shown / max(time.perf_counter() - start, 1e-9)))
+                shown += 1
+                if on_frame is not None:
+                    on_frame(window, shown)
+            if hasattr(session, "display_fps"):
+                session.display_fps = shown / max(time.perf_counter() - start, 1e-9)
+            time.sleep(max(0.0, t0 + period - time.perf_counter()))
+    finally:
+        if worker is not None:
+            worker.close()
+            drawing = worker.seconds
+    return DriveStats(control_steps=steps, frames_shown=shown, seconds=time.perf_counter() - start, frame_seconds=drawing)

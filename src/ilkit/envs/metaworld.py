@@ -155,6 +155,39 @@ class MetaWorldEnv(gym.Wrapper):
         # corner2 is mounted upside down: its frames come out turned by 180 degrees (rows and columns).
         return None if frame is None else np.ascontiguousarray(np.asarray(frame)[::-1, ::-1])
 
+    def frame_renderer(self) -> "SnapshotRenderer":
+        """A renderer of this env's frames from state snapshots, for a thread other than the one stepping it."""
+        return SnapshotRenderer(self)
+
+
+class SnapshotRenderer:
+    """Renders ``MetaWorldEnv`` frames (the same camera, size and orientation as ``render()``) from a copy of the
+    simulation state, so that a background thread can draw while the env keeps stepping.
+
+    ``snapshot()`` copies the state (call it in the thread that steps the env); ``render(snapshot)`` draws it
+    as an (H, W, 3) uint8 frame (call it from one other thread only: its GL context lives there). MuJoCo
+    releases the GIL while it renders, so control steps go on meanwhile."""
+
+    def __init__(self, env: MetaWorldEnv) -> None:
+        base = env.unwrapped
+        renderer = base.mujoco_renderer
+        self.model, self.data = base.model, base.data
+        self.camera, self.height, self.width = int(renderer.camera_id), int(renderer.height), int(renderer.width)
+        self._renderer: Any = None
+
+    def snapshot(self) -> Any:
+        import copy
+
+        return copy.copy(self.data)  # MjData's copy is a full copy of the state and its derived quantities
+
+    def render(self, snapshot: Any) -> np.ndarray:
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        self._renderer.update_scene(snapshot, camera=self.camera)
+        return np.ascontiguousarray(self._renderer.render()[::-1, ::-1])
+
 
 class MetaWorldExpert:
     """The task's scripted policy from ``metaworld.policies``, its actions clipped to the action space.
