@@ -35,6 +35,7 @@ from ilkit.algos.bc import check_settings, fit_policy
 from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
 from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, from_legacy  # noqa: F401 (re-exported)
 from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover
+from ilkit.algos.dagger.report import plot_rounds
 from ilkit.algos.dagger.gates import AutoGate, action_deviations, expert_risk, make_gate, regret_deviation
 from ilkit.collect.recorder import dataset_info_for, ensure_demos
 from ilkit.data.dataset import Dataset, StepArrays
@@ -309,23 +310,3 @@ def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:
     """The mean of several policies' ``evaluate`` figures, with each one's success rate and return kept."""
     out: dict[str, Any] = {k: float(np.mean([e[k] for e in evs])) for k in evs[0]}
     return {**out, "success_rates": [e["success_rate"] for e in evs], "mean_returns": [e["mean_return"] for e in evs]}
-
-
-def plot_rounds(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Success rate (and disagreement) vs expert labels, one point per round."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    x = [r["expert_labels"] for r in rows]
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
-    ax.plot(x, [r["success_rate"] for r in rows], "o-", label="success rate")
-    ax.plot(x, [r["disagreement"] for r in rows], "s--", label="disagreement", alpha=0.7)
-    ax.set_xlabel("expert labels")
-    ax.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
