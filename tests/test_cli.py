@@ -220,8 +220,11 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     assert [r["round"] for r in more["rounds"]] == [0, 1, 2]
     again = ilkit("dagger", "track", "--rounds", "1", "--out", str(run), ok=False)
     assert again.returncode == 2 and "--resume" in again.stderr
-    human = ilkit("dagger", "fork", "--gate", "human", "--rounds", "1", "--out", str(tmp_path / "h"), ok=False)
-    assert human.returncode == 2 and "teleop device" in human.stderr and len(human.stderr.strip().splitlines()) == 1
+    human = ilkit("dagger", "fork", "--gate", "human", "--num-envs", "2", "--rounds", "1", "--out", str(tmp_path / "h"), ok=False)
+    assert human.returncode == 2 and "num_envs must be 1" in human.stderr and len(human.stderr.strip().splitlines()) == 1
+    person = ilkit("dagger", "fork", "--gate", "auto", "--device", "mouse", "--out", str(tmp_path / "h"), ok=False)
+    assert person.returncode == 2 and "--device set how a person takes over: they need --gate human" in person.stderr
+    assert len(person.stderr.strip().splitlines()) == 1 and not (tmp_path / "h").exists()
     bad = ilkit("dagger", "track", "--sampler", "balanced:2", "--rounds", "1", "--out", str(tmp_path / "b"), *common, ok=False)
     assert bad.returncode == 2 and "balanced" in bad.stderr
 
@@ -258,3 +261,36 @@ def test_eval_inference_options(tmp_path):
     assert bad.returncode == 2 and "no sampling steps" in bad.stderr
     bad = ilkit("eval", str(tmp_path / "mdn"), "--episodes", "2", "--temperature", "0.5", ok=False)
     assert bad.returncode == 2 and "no softmax temperature" in bad.stderr
+
+
+def test_dagger_human_gate_stop_says_how_to_resume(tmp_path, monkeypatch):
+    """In-process (a subprocess has no person to script): the window is a fake that presses Escape at step 5."""
+    from typer.testing import CliRunner
+
+    from ilkit.cli import app
+    from ilkit.collect.devices import InputState
+
+    class EscapeWindow:
+        def __init__(self, title, frame_shape, scale=2.0):
+            self.polls, self.closed = 0, False
+
+        def poll(self):
+            self.polls += 1
+            return InputState(pressed=("Escape",)) if self.polls == 6 else InputState()
+
+        def show(self, frame, lines):
+            pass
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr("ilkit.collect.window.Window", EscapeWindow)
+    run = tmp_path / "h"
+    res = CliRunner().invoke(app, ["dagger", "fork", "--gate", "human", "--fps", "1000", "--rounds", "1", "--demos", "2", "--out", str(run),
+                                   "--set", "train.steps=5", "--set", "policy.hidden=8", "--set", "policy.depth=1",
+                                   "--set", "eval_episodes=1", "--set", "per_round=1"])
+    assert res.exit_code == 0, res.output
+    last = res.output.strip().splitlines()[-1]
+    assert last == (f"the operator stopped the run: stop key Escape in round 1, rollout 1 of 1 at step 5 (not saved; 0 of the "
+                    f"round's rollouts are); ilkit dagger --resume {run} continues")
+    assert json.loads((run / "dagger.json").read_text())["num_envs"] == 1  # --gate human: one env unless told otherwise

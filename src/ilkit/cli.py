@@ -228,6 +228,10 @@ def dagger(
     demos: Optional[int] = typer.Option(None, "--demos", help="Initial expert episodes to collect (default 20)."),
     gate: Optional[str] = typer.Option(None, "--gate", help="none (DAgger), auto (HG-DAgger, simulated supervisor) or human (gate.kind)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of demos, rollouts and training (default 0)."),
+    num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs stepped together (default 16; 1, and only 1, with --gate human)."),
+    device: Optional[str] = typer.Option(None, "--device", help="--gate human: keyboard (Space takes over), gamepad (RB) or mouse (button 1)."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="--gate human: control steps a second (default: the env's rate, at most 30)."),
+    gate_mode: Optional[str] = typer.Option(None, "--gate-mode", help="--gate human: hold (drive while held) or toggle (press on, press off)."),
     resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this run after its last finished round (only --rounds may change)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     config: Optional[Path] = ConfigFile,
@@ -237,11 +241,16 @@ def dagger(
     """DAgger / HG-DAgger: roll out, relabel with the expert, aggregate, retrain, evaluate (resumable;
     settings: ilkit.algos.dagger.DaggerConfig)."""
     from ilkit.algos.dagger import DaggerConfig, DaggerRun
+    from ilkit.algos.dagger.report import round_line
+    from ilkit.cli_common import resolve_data
+    from ilkit.config import from_dict
     from ilkit.envs.registry import parse_env_kwargs
     from ilkit.eval.report import table
 
+    person = [name for name, v in (("--device", device), ("--fps", fps), ("--gate-mode", gate_mode)) if v is not None]
     if resume is not None:
         given = [name for name, v in (("--out", out), ("--policy", policy), ("--demos", demos), ("--gate", gate), ("--seed", seed),
+                                      ("--num-envs", num_envs), ("--device", device), ("--fps", fps), ("--gate-mode", gate_mode),
                                       ("--env-kwargs", env_kwargs), ("--config", config), ("--set", sets)) if v]
         if given:
             raise IlkitError(f"--resume {resume} continues with the run's saved settings (RUNDIR/dagger.json); "
@@ -256,15 +265,23 @@ def dagger(
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
         if gate not in (None, "none", "auto", "human"):
             raise IlkitError(f"--gate {gate!r}: use none, auto or human")
-        flags = {"env": env, "policy.head": policy, "rounds": rounds, "demos": demos, "seed": seed,
+        flags = {"env": env, "policy.head": policy, "rounds": rounds, "demos": demos, "seed": seed, "num_envs": num_envs,
+                 "device": device, "fps": fps, "gate.mode": gate_mode,
                  "env_kwargs": parse_env_kwargs(env_kwargs) or None, "gate.kind": gate if gate not in (None, "none") else None}
         sets = list(sets or []) + (["gate=null"] if gate == "none" else [])
-        cfg = resolve(DaggerConfig, config, sets, flags)
+        data = resolve_data(config, sets, flags)
+        human = isinstance(data.get("gate"), dict) and data["gate"].get("kind") == "human"
+        if person and not human:
+            raise IlkitError(f"{', '.join(person)} set how a person takes over: they need --gate human")
+        if human:
+            data.setdefault("num_envs", 1)  # one person, one window
+        cfg = from_dict(DaggerConfig, data, str(config) if config is not None else "settings")
         run = DaggerRun(cfg, out)
-    rows = run.run(progress=None if json_out else lambda r: typer.echo(
-        f"round {r['round']}: labels {r['expert_labels']}, success {r['success_rate']:.3f}, disagreement {r['disagreement']:.3f}"))
+    rows = run.run(progress=None if json_out else lambda r: typer.echo(round_line(r)))
     cols = ["round", "beta", "expert_labels", "success_rate", "mean_return", "disagreement", "rollout_disagreement", "interventions"]
-    _out({"run": str(run.root), "rounds": rows}, json_out, table(rows, cols))
+    root = str(run.root)
+    stopped = "" if run.stopped is None else f"\nthe operator stopped the run: {run.stopped}; ilkit dagger --resume {root} continues"
+    _out({"run": root, "rounds": rows, "stopped": run.stopped}, json_out, (table(rows, cols) if rows else "") + stopped)
 
 
 @dataclass

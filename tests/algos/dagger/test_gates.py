@@ -1,4 +1,4 @@
-"""The auto gate on hand-made trajectories; the human gate's error; the risk predicate fork's expert offers."""
+"""The auto gate on hand-made trajectories; the human gate's supervisor; the risk predicate fork's expert offers."""
 
 import numpy as np
 import pytest
@@ -147,10 +147,15 @@ def test_a_continuous_regret_gate_compares_the_experts_costs_of_the_two_actions(
         regret_deviation(ScoredExpert(), discrete=False)
 
 
-def test_human_gate_says_no_device_in_one_line():
-    with pytest.raises(IlkitError, match="no.*teleop|teleop device") as e:
+def test_a_human_gate_reads_a_supervisor_and_says_so_in_one_line_without_one():
+    with pytest.raises(IlkitError, match="needs a HumanSupervisor") as e:
         make_gate("human", tau=0.3, risk=None)
     assert "\n" not in str(e.value)
+    from ilkit.collect.human import HumanGate, HumanSupervisor
+
+    sup = HumanSupervisor("fork", make_env("fork"), window=object())  # type: ignore[arg-type]
+    gate = make_gate("human", tau=0.3, risk=None, supervisor=sup)
+    assert isinstance(gate, HumanGate) and gate.supervisor is sup
 
 
 def test_fork_risk_fires_near_obstacle_and_edge_only():

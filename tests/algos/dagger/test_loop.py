@@ -425,8 +425,8 @@ def test_novelty_queries_after_a_kill_mid_round_are_those_of_an_unbroken_run(tmp
 
 
 def test_human_gate_and_bad_options_fail_before_any_work(tmp_path):
-    with pytest.raises(IlkitError, match="teleop device"):
-        DaggerRun(flat_config(env="track", gate="human", **TINY), tmp_path / "h")
+    with pytest.raises(IlkitError, match="env 'track' has no teleop mapping"):
+        DaggerRun(flat_config(env="track", gate="human", **{**TINY, "num_envs": 1}), tmp_path / "h")
     assert not (tmp_path / "h").exists()
     for bad in (dict(retrain="warm"), dict(gate="robot"), dict(beta="linear:-1"), dict(risk="sometimes")):
         with pytest.raises(IlkitError):

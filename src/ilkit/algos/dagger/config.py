@@ -20,6 +20,8 @@ from typing import Any, Callable
 from ilkit.algos.bc import TrainConfig
 from ilkit.algos.dagger.gates import DEVIATIONS
 from ilkit.algos.dagger.queries import QUERY_KINDS
+from ilkit.collect.devices import DEVICES
+from ilkit.collect.human import GATE_MODES
 from ilkit.data.samplers import make_sampler
 from ilkit.errors import IlkitError
 from ilkit.policies.config import PolicySpec
@@ -74,6 +76,9 @@ class GateConfig:
     label_pre_steps: int = 0
     """The expert also labels the last N learner steps before each take-over (source ``policy``, counted
     as labels); 0: only the expert-driven segments, as HG-DAgger does."""
+    mode: str = "hold"
+    """A human gate's take-over control: ``hold``, the person drives while holding it; ``toggle``, one
+    press takes over and the next hands back (``ilkit.collect.human``)."""
 
     def __post_init__(self) -> None:
         if self.kind not in GATE_KINDS:
@@ -90,6 +95,14 @@ class GateConfig:
             raise IlkitError(f"gate.risk {self.risk!r}: use {' or '.join(RISK_MODES)}")
         if self.pre_steps < 0 or self.label_pre_steps < 0:
             raise IlkitError(f"gate.pre_steps and gate.label_pre_steps must be >= 0, got {self.pre_steps} and {self.label_pre_steps}")
+        if self.mode not in GATE_MODES:
+            raise IlkitError(f"gate.mode {self.mode!r}: use {' or '.join(GATE_MODES)}")
+        if self.kind != "human" and self.mode != "hold":
+            raise IlkitError(f"gate.mode {self.mode}: only a person holds or toggles a take-over control (gate.kind human)")
+        if self.kind == "human" and self.novelty is not None:
+            raise IlkitError("gate.novelty decides when an auto gate takes over; with gate.kind human the person decides: drop it")
+        if self.kind == "human" and self.label_pre_steps:
+            raise IlkitError("gate.label_pre_steps: a person labels only the steps they drive; with gate.kind human leave it 0")
 
 
 @dataclass
@@ -166,7 +179,11 @@ class DaggerConfig:
     eval_seed: int = 1000
     seed: int = 0
     num_envs: int = 16
-    """Envs stepped together in rollouts and evaluation (in this process)."""
+    """Envs stepped together in rollouts and evaluation (in this process); 1 with a human gate."""
+    device: str = "keyboard"
+    """A human gate's teleop device: ``keyboard``, ``mouse`` or ``gamepad`` (the corrections' interface)."""
+    fps: float | None = None
+    """Control steps a second of a human-gated rollout (None: the env's rate, at most 30)."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Env options, as ``--env-kwargs`` (e.g. ``{"obs": "relative"}``)."""
     policy: PolicySpec = field(default_factory=PolicySpec)
@@ -191,6 +208,13 @@ class DaggerConfig:
             raise IlkitError(f"rollout_steps must be >= 1, got {self.rollout_steps}")
         if self.data is None and self.init_run is None and self.demos < 1:
             raise IlkitError("demos must be >= 1 (or give data DIR)")
+        if self.device not in DEVICES:
+            raise IlkitError(f"device {self.device!r}: use {', '.join(DEVICES)}")
+        human = self.gate is not None and self.gate.kind == "human"
+        if self.fps is not None and not (human and math.isfinite(self.fps) and self.fps > 0):
+            raise IlkitError(f"fps {self.fps}: paces a person's rollouts, so it needs gate.kind human and a rate > 0")
+        if human and self.num_envs != 1:
+            raise IlkitError(f"gate.kind human: one person watches one window, so num_envs must be 1, got {self.num_envs}")
         if self.query is not None and self.gate is not None:
             raise IlkitError("query needs plain DAgger (no gate): a gated run's labels are its interventions")
         if self.query is not None and self.query.kind == "disagreement" and self.train_seeds < 2:

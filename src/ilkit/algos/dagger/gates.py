@@ -3,7 +3,7 @@
 The learner drives; at every step the gate sees the observation, the learner's proposed action and
 the expert's action, and answers whether the expert is in control. A simulated supervisor
 (``AutoGate``) and a person holding a button on a teleop device answer the same question, so the
-rollout loop is the same code for both::
+rollout loop is the same code for both (the person's gate is ``ilkit.collect.human.HumanGate``)::
 
     gate.reset()
     for each step:  expert_in_control = gate.update(obs, learner_action, expert_action)
@@ -148,10 +148,16 @@ class AutoGate:
 
 
 def make_gate(spec: str, *, tau: float, risk: RiskPredicate | None, recover_steps: int = 5, discrete: bool = False,
-              window: int = 1, deviation: Deviation | None = None, novelty: NoveltyCheck | None = None) -> AutoGate:
-    """``auto`` -> AutoGate; ``human`` needs a teleop device, which does not exist yet (one-line error)."""
+              window: int = 1, deviation: Deviation | None = None, novelty: NoveltyCheck | None = None,
+              supervisor: Any = None) -> Gate:
+    """``auto`` -> AutoGate (the settings above); ``human`` -> ``HumanGate(supervisor)``, the person at
+    ``supervisor`` (an ``ilkit.collect.human.HumanSupervisor``; None is a one-line error). Others: an error."""
     if spec == "auto":
         return AutoGate(tau, risk, recover_steps, discrete, window, deviation, novelty)
     if spec == "human":
-        raise IlkitError("--gate human needs a teleop device, and none is available yet (use --gate auto, or --gate none for DAgger)")
+        if supervisor is None:
+            raise IlkitError("--gate human: a human gate reads a person's device, so it needs a HumanSupervisor (ilkit.collect.human)")
+        from ilkit.collect.human import HumanGate
+
+        return HumanGate(supervisor)
     raise IlkitError(f"--gate {spec!r}: use none, auto or human")

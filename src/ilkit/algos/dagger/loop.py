@@ -12,6 +12,7 @@ A run directory holds everything a round needs, written crash-safely::
     RUNDIR/round_NNN/        the policy trained in round N (RUNDIR itself holds the latest)
     RUNDIR/rounds.jsonl      one line per finished round (the commit point of a round); rounds.csv
     RUNDIR/success_vs_labels.png
+    RUNDIR/takeovers.png     a human-gated fork run: where each take-over started, per round
     RUNDIR/.lock             held by the process writing the run (``ilkit.data.lock``)
 
 Round 0 trains on the demonstrations. Round i >= 1 rolls out the previous round's policy mixed with
@@ -19,6 +20,13 @@ the expert (beta_i) or gated by a supervisor, adds the labels (DAgger: at every 
 ``query`` only at the states its rule picks: ``ilkit.algos.dagger.queries``), retrains and evaluates. A kill loses at
 most the rollout being written: on resume, committed rollouts of the unfinished round are kept and
 skipped, and corrections that no committed rollout lists are ignored, so no episode counts twice.
+
+With a human gate (``gate.kind human``) a person watches each rollout in a window and takes over with
+``device`` (``ilkit.collect.human``): one env, rendered, paced to ``fps``; the take-overs are the
+corrections (source ``intervention``, interface the device). Evaluation never asks the person: the
+env's scripted expert gives the disagreement figure where the env has one, else there is none. The
+stop key ends the run at once: the rollout in progress is not committed, ``stopped`` says so, and
+``--resume`` continues with it.
 """
 
 from __future__ import annotations
@@ -35,8 +43,9 @@ from ilkit.algos.bc import check_settings, fit_policy
 from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
 from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, from_legacy  # noqa: F401 (re-exported)
 from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover
-from ilkit.algos.dagger.report import plot_rounds
-from ilkit.algos.dagger.gates import AutoGate, action_deviations, expert_risk, make_gate, regret_deviation
+from ilkit.algos.dagger.gates import Gate, action_deviations, expert_risk, make_gate, regret_deviation
+from ilkit.algos.dagger.report import plot_rounds, plot_takeovers
+from ilkit.collect.human import HumanExpert, HumanSupervisor, OperatorStopped, Screen
 from ilkit.collect.recorder import dataset_info_for, ensure_demos
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.config import from_dict, save
@@ -44,7 +53,7 @@ from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl
 from ilkit.data.lock import holding
 from ilkit.data.schema import ACTION, OBS
 from ilkit.data.samplers import make_sampler
-from ilkit.envs.registry import make_env, make_expert
+from ilkit.envs.registry import env_spec, make_env, make_expert
 from ilkit.errors import IlkitError
 from ilkit.algos.dagger.agents import GatedAgent, MixtureAgent
 from ilkit.rollout.runner import EpisodeResult, ExpertAgent, PolicyAgent, run_episodes
@@ -58,18 +67,35 @@ from ilkit.policies.policy import Policy
 class DaggerRun:
     """One run directory: config, buffers, round log; ``run()`` continues after the last finished round."""
 
-    def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None) -> None:
+    def __init__(self, config: DaggerConfig, root: str | Path, *, on_rollout: Callable[[dict], None] | None = None,
+                 window: Screen | None = None) -> None:
+        """``window``: a human gate's screen (a test's fake); None opens a pygame window at the first rollout.
+        Bad settings (a device the env refuses, a missing expert or demos) fail here, in one line."""
         self.cfg, self.root = config, Path(root)
         self.on_rollout = on_rollout  # test hook: called after each committed rollout
         gate = config.gate
+        self.human = gate is not None and gate.kind == "human"
+        self.stopped: str | None = None
+        """Set when the person stopped the run: why, and what was not committed."""
         probe = make_env(config.env, **config.env_kwargs)
         self.discrete = isinstance(probe.action_space, gym.spaces.Discrete)
-        expert = make_expert(config.env, probe, config.expert)  # fail early: unknown expert
-        self.interface = getattr(expert, "interface", "scripted")
-        self.risk = expert_risk(expert) if gate is not None and gate.risk == "env" else None
-        self.deviation = regret_deviation(expert, self.discrete) if gate is not None and gate.deviation == "regret" else None
+        # the scripted expert labels (DAgger, auto gate) or, next to a person, collects the demos and scores evaluations
+        self.has_expert = not (self.human and config.expert == "scripted" and env_spec(config.env).expert is None)
+        expert = make_expert(config.env, probe, config.expert) if self.has_expert else None  # fail early: unknown expert
+        self.interface = config.device if self.human else getattr(expert, "interface", "scripted")
+        auto = gate is not None and gate.kind == "auto"
+        self.risk = expert_risk(expert) if auto and gate.risk == "env" else None
+        self.deviation = regret_deviation(expert, self.discrete) if auto and gate.deviation == "regret" else None
         self.cover: NoveltyCover | None = None  # with gate_novelty: the round's known states, shared by its gates
-        if gate is not None:  # a human gate or a bad gate setting fails here, before any work, in one line
+        self.supervisor: HumanSupervisor | None = None
+        if self.human:
+            assert gate is not None
+            if window is None and config.device == "gamepad":
+                from ilkit.collect.devices import require_gamepad
+
+                require_gamepad()
+            self.supervisor = HumanSupervisor(config.env, probe, config.device, fps=config.fps, mode=gate.mode, window=window)
+        if gate is not None:  # a bad gate setting fails here, before any work, in one line
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
         probe.close()
@@ -79,6 +105,9 @@ class DaggerRun:
         """One-line errors, before anything is written, for settings that would otherwise fail mid-run."""
         cfg = self.cfg
         p = cfg.policy
+        if not self.has_expert and cfg.data is None and cfg.init_run is None:
+            raise IlkitError(f"--gate human on {cfg.env}: it has no scripted expert to collect demos with; "
+                             f"record some (ilkit record {cfg.env} --out DIR) and pass --data DIR")
         check_settings(p.head, discrete=self.discrete, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden,
                        depth=p.depth, head_kwargs=p.head_kwargs)
         PolicyConfig.for_data(p, self.info.obs.shape, self.info.action.size, self.info.action.choices)  # obs_dims vs the env
@@ -183,13 +212,13 @@ class DaggerRun:
         beta = None if cfg.gate is not None else beta_schedule(cfg.beta)(r)
         return beta, [cfg.seed + 100_000 + r * 10_000 + j for j in range(cfg.per_round)]
 
-    def new_gate(self) -> AutoGate:
-        """A fresh gate of this run's settings (one per rollout env)."""
+    def new_gate(self) -> Gate:
+        """A fresh gate of this run's settings (one per rollout env; a human gate reads the run's supervisor)."""
         cfg = self.cfg
         gate = cfg.gate
         assert gate is not None
         return make_gate(gate.kind, tau=gate.tau, risk=self.risk, recover_steps=gate.recover_steps, discrete=self.discrete,
-                         window=gate.window, deviation=self.deviation, novelty=self.cover)
+                         window=gate.window, deviation=self.deviation, novelty=self.cover, supervisor=self.supervisor)
 
     def asker(self, round_index: int, known: StepArrays) -> Asker | None:
         """Round ``round_index + 1``'s query rule (None: label every visited state), built on round
@@ -212,6 +241,11 @@ class DaggerRun:
 
         def make_agent(envs: list[gym.Env]) -> Any:
             learner = PolicyAgent(policy, len(envs), execute=cfg.policy.execute, seed=cfg.seed)
+            if beta is None and self.supervisor is not None:  # the person watches the one rollout env
+                self.supervisor.attach(envs[0])
+                return GatedAgent(learner, ExpertAgent([HumanExpert(self.supervisor)], envs[0].action_space), self.new_gate)
+            if not self.has_expert:
+                return learner
             expert = ExpertAgent([make_expert(cfg.env, e, cfg.expert) for e in envs], envs[0].action_space)
             if beta is None:
                 return GatedAgent(learner, expert, self.new_gate)
@@ -220,24 +254,32 @@ class DaggerRun:
 
     def _rollout_env(self) -> gym.Env:
         """An env for learner rollouts: the evaluation env, truncated after ``rollout_steps`` when set."""
-        env = make_env(self.cfg.env, **self.cfg.env_kwargs)
+        env = make_env(self.cfg.env, render_mode="rgb_array" if self.human else None, **self.cfg.env_kwargs)
         return env if self.cfg.rollout_steps is None else gym.wrappers.TimeLimit(env, self.cfg.rollout_steps)
 
-    def evaluate(self, policy: Policy) -> dict[str, float]:
-        """The learner alone on the eval seeds, with the expert watching (labels only, never acting)."""
+    def evaluate(self, policy: Policy) -> dict[str, float | None]:
+        """The learner alone on the eval seeds, with the scripted expert watching (labels only, never acting);
+        never the person. Without a scripted expert (a human run on pusht) the disagreement is None."""
         cfg = self.cfg
         res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
                            list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
-        dev = np.concatenate([action_deviations(r.extras["learner_action"], r.extras["expert_action"], self.discrete) for r in res])
+        disagreement = None
+        if self.has_expert:
+            dev = np.concatenate([action_deviations(r.extras["learner_action"], r.extras["expert_action"], self.discrete) for r in res])
+            disagreement = float(np.mean(dev > cfg.tau))
         return {"success_rate": float(np.mean([r.success for r in res])), "mean_return": float(np.mean([r.total_return for r in res])),
-                "disagreement": float(np.mean(dev > cfg.tau))}
+                "disagreement": disagreement}
 
     # ---- the loop ----
     def run(self, progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
         """Runs (or continues) rounds 0..cfg.rounds; returns the round rows. The run directory's writer lock
         is held throughout: a second process on it stops at once with a one-line error."""
         with holding(self.root, "DAgger run"):
-            return self._run(progress)
+            try:
+                return self._run(progress)
+            finally:
+                if self.supervisor is not None:
+                    self.supervisor.close()
 
     def _run(self, progress: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
         cfg = self.cfg
@@ -283,9 +325,22 @@ class DaggerRun:
                     if self.on_rollout is not None:
                         self.on_rollout(st)
 
-                if todo:
-                    run_episodes(self._rollout_env, self._agents(prev, beta), todo,
-                                 num_envs=cfg.num_envs, on_episode=on_episode)
+                if todo and self.supervisor is not None:
+                    self.supervisor.begin_round(r, len(seeds), len(seeds) - len(todo))
+                try:
+                    if todo:
+                        run_episodes(self._rollout_env, self._agents(prev, beta), todo,
+                                     num_envs=cfg.num_envs, on_episode=on_episode)
+                except OperatorStopped as e:  # the rollout in progress never reached on_episode: nothing of it is written
+                    sup = self.supervisor
+                    assert sup is not None
+                    if sup.env is not None:
+                        sup.env.close()
+                    self.stopped = (f"{e.reason} in round {r}, rollout {sup.rollout} of {sup.rollouts} at step {sup.step} "
+                                    f"(not saved; {len(round_stats)} of the round's rollouts are)")
+                    return rows
+                if todo and self.supervisor is not None:
+                    self.supervisor.note(f"round {r}: {self.supervisor.takeovers_round} take-overs; training...")
                 data = self.training_steps(demos, corr, roll, r)
                 policy = self.fit(data, prev, r)
             ev = self.evaluate(policy)
@@ -293,20 +348,40 @@ class DaggerRun:
                 ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j)) for j in range(1, cfg.train_seeds)])
             corrections = sum(t["labels"] for t in self.committed(roll, r))
             steps_r = sum(t["steps"] for t in round_stats)
+            # a person's device reads at learner-driven steps are no labels: no rollout disagreement for them
             row = {"round": r, "beta": beta, "gate": "none" if cfg.gate is None else cfg.gate.kind, "sampler": cfg.sampler,
                    "demo_labels": demos.num_steps, "correction_labels": corrections, "expert_labels": demos.num_steps + corrections,
                    **ev, "rollout_steps": steps_r,
-                   "rollout_disagreement": (sum(t["disagree_steps"] for t in round_stats) / steps_r) if steps_r else None,
+                   "rollout_disagreement": (sum(t["disagree_steps"] for t in round_stats) / steps_r) if steps_r and not self.human else None,
                    "expert_steps": sum(t["expert_steps"] for t in round_stats),
-                   "interventions": sum(len(t["intervention_segments"]) for t in round_stats) if cfg.gate is not None else None}
+                   "interventions": sum(len(t["intervention_segments"]) for t in round_stats) if cfg.gate is not None else None,
+                   "takeover_steps": [[s for s, _ in t["intervention_segments"]] for t in round_stats] if cfg.gate is not None else None}
             self._commit_round(row)
+            if self.human and cfg.env.startswith("fork"):
+                from ilkit.envs.fork import LENGTH, ROAD_HALF_WIDTH
+
+                plot_takeovers(takeover_points(roll), self.root / "takeovers.png", (-ROAD_HALF_WIDTH, ROAD_HALF_WIDTH, 0.0, LENGTH))
             rows.append(row)
             if progress is not None:
                 progress(row)
         return rows
 
 
-def mean_evaluations(evs: list[dict[str, float]]) -> dict[str, Any]:
-    """The mean of several policies' ``evaluate`` figures, with each one's success rate and return kept."""
-    out: dict[str, Any] = {k: float(np.mean([e[k] for e in evs])) for k in evs[0]}
+def mean_evaluations(evs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The mean of several policies' ``evaluate`` figures (None where one is unmeasured), with each one's
+    success rate and return kept."""
+    out: dict[str, Any] = {k: None if any(e[k] is None for e in evs) else float(np.mean([e[k] for e in evs])) for k in evs[0]}
     return {**out, "success_rates": [e["success_rate"] for e in evs], "mean_returns": [e["mean_return"] for e in evs]}
+
+
+def takeover_points(roll: Dataset) -> dict[int, np.ndarray]:
+    """Per round, the (N, 2) (obs[0], obs[1]) where each take-over of its committed rollouts started."""
+    last: dict[tuple[int, int], int] = {}  # (round, seed) -> the committed line (the last one, as ``committed`` reads)
+    for m in roll.episodes:
+        last[(m.tags["round"], m.tags["rollout_seed"])] = m.index
+    points: dict[int, list[np.ndarray]] = {}
+    for (r, _), i in sorted(last.items()):
+        starts = [s for s, _ in roll.episodes[i].tags["intervention_segments"]]
+        if starts:
+            points.setdefault(r, []).append(np.asarray(roll.load_episode(i).obs)[starts, :2])
+    return {r: np.concatenate(p) for r, p in points.items()}
