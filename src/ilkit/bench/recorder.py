@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from ilkit.collect.operators import OPERATORS, SyntheticOperator
-from ilkit.collect.record import RecordConfig, background_renderer, default_fps, open_dataset, overlay_lines, setup
+from ilkit.collect.human import default_fps
+from ilkit.collect.record import RecordConfig, background_renderer, open_dataset, overlay_lines, setup, window_scale
 from ilkit.collect.session import RecordSession
 from ilkit.collect.window import Window, drive
 from ilkit.envs.registry import make_expert
@@ -67,7 +68,7 @@ def measure(env_name: str, size: int | None, seconds: float) -> dict[str, Any]:
                                 source="expert", redo_discarded=False)
         operator = SyntheticOperator(session, make_expert(env_name, env), OPERATORS["keyboard"], fps=fps)
         frame = session.display_frame()
-        window = Window(f"ilkit bench recorder {env_name}", frame.shape[:2], scale=min(3.0, 720 / frame.shape[0]))
+        window = Window(f"ilkit bench recorder {env_name}", frame.shape[:2], scale=window_scale(frame.shape[0]))
         try:
             stats = drive(session, _Operated(window, operator), fps, lambda view, dfps: overlay_lines(view, keys, dfps, env_name),
                           max_steps=max(1, int(seconds * fps)), background=background_renderer(env))

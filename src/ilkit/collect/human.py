@@ -69,7 +69,7 @@ class HumanSupervisor:
     ``rgb_array`` frames."""
 
     def __init__(self, env_name: str, probe: gym.Env, device: str = "keyboard", *, fps: float | None = None, mode: str = "hold",
-                 window: Screen | None = None, title: str | None = None, scale: float = 2.0,
+                 window: Screen | None = None, title: str | None = None, scale: float | None = None,
                  clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep) -> None:
         if device not in DEVICES:
             raise IlkitError(f"--device {device!r}: use {', '.join(DEVICES)}")
@@ -86,7 +86,7 @@ class HumanSupervisor:
         self.mapping: EnvMapping = mapping
         self.env: gym.Env | None = None
         self.window, self._owns_window = window, window is None
-        self.title = title or f"ilkit dagger {env_name} · human gate · {device}"
+        self.title = title or f"ilkit dagger {env_name} - human gate - {device}"
         self.scale, self.clock, self.sleep = scale, clock, sleep
         self.round, self.rollout, self.rollouts = 0, 0, 0
         self.step = 0
@@ -184,7 +184,8 @@ class HumanSupervisor:
 
             if shape is None:
                 shape = tuple(self._render().shape[:2])  # type: ignore[assignment]
-            self.window = Window(self.title, shape, scale=self.scale)  # type: ignore[arg-type]
+            scale = self.scale if self.scale is not None else min(3.0, 720 / shape[0])  # as ``ilkit record`` sizes it
+            self.window = Window(self.title, shape, scale=scale)  # type: ignore[arg-type]
         return self.window
 
     def _render(self) -> np.ndarray:

@@ -178,7 +178,8 @@ def record_with_operator(env_name: str, out: str | Path, interface: str, episode
     recorder's own session. ``fps`` is the control rate the person records at (latency in steps follows
     from it; default the recorder's). Failed episodes are discarded and the next seed is tried.
     Returns the finished session (saved and discarded counts)."""
-    from ilkit.collect.record import RecordConfig, default_fps, interface_of, open_dataset, setup
+    from ilkit.collect.human import default_fps
+    from ilkit.collect.record import RecordConfig, interface_of, open_dataset, setup
     from ilkit.envs.registry import make_expert
 
     if interface not in MODE_OF:

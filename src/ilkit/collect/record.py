@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ilkit.collect.human import default_fps
 from ilkit.collect.keys import KeyTable, key_table
 from ilkit.collect.mappings import EnvMapping, mapping_for
 from ilkit.collect.recorder import dataset_info_for
@@ -55,9 +56,9 @@ class RecordConfig:
     """Env options (``--env-kwargs k=v``), e.g. ``size=96`` for a smaller Meta-World render."""
 
 
-def default_fps(env: Any) -> float:
-    """The recorder's control rate for ``env``: its own rate, at most 30 steps a second."""
-    return min(30.0, float(env.metadata.get("render_fps") or 10))
+def window_scale(frame_height: int) -> float:
+    """Window pixels per frame pixel: the frame about 720 pixels tall, at most 3 times its size."""
+    return min(3.0, 720 / frame_height)
 
 
 def interface_of(mode: str, device: str) -> str:
@@ -151,7 +152,7 @@ def record(cfg: RecordConfig, out: str | Path, *, screenshot: str | Path | None 
                             end_on_success=cfg.end_on_success, record_frames=cfg.record_frames)
     frame = session.display_frame()
     title = f"ilkit record {cfg.env} - {cfg.mode} - {cfg.device}"
-    scale = cfg.scale if cfg.scale is not None else min(3.0, 720 / frame.shape[0])
+    scale = cfg.scale if cfg.scale is not None else window_scale(frame.shape[0])
     window = Window(title, frame.shape[:2], scale=scale)
 
     shots = []
