@@ -161,3 +161,35 @@ def test_puppet_follower_tracks_the_leader_with_lag(tmp_path):
     assert abs(s.mapping.leader[0] - s.obs[0]) < 0.1  # caught up
     frame = s.display_frame()
     assert frame.shape == s.env.render().shape  # the leader is drawn as a ghost on the display only
+
+
+def _session_for(tmp_path, env, mode, device, **kwargs):
+    cfg = RecordConfig(env=env, mode=mode, device=device, env_kwargs=kwargs)
+    env_, mapping, dev, keys = setup(cfg)
+    ds = open_dataset(cfg, tmp_path / env.replace("/", "-"), env_)
+    return RecordSession(env_, mapping, dev, ds, keys, mode=mode, episodes=1, interface=mode, clock=Clock())
+
+
+def test_pusht_kinesthetic_drags_the_agent(tmp_path):
+    pytest.importorskip("gym_pusht")
+    s = _session_for(tmp_path, "pusht", "kinesthetic", "mouse")
+    start = s.obs[:2].astype(float)
+    goal = start + (np.array([256.0, 256.0]) - start) * 0.5
+    for k in range(1, 21):
+        s.step(InputState(pointer=_pointer_at(s, start + (goal - start) * min(1.0, k / 10)), buttons=frozenset({1})))
+    assert s.phase == "recording" and np.linalg.norm(s.obs[:2] - goal) < 15
+    assert np.linalg.norm(s.ep.actions[-1] - goal) < 3  # the recorded target is where the hand held the agent
+
+
+def test_metaworld_keyboard_moves_the_hand_the_way_the_screen_shows(tmp_path):
+    pytest.importorskip("metaworld")
+    s = _session_for(tmp_path, "metaworld/reach-v3", "teleop", "keyboard")
+    geom = frame_geometry(s.env)
+    before = geom.to_pixel(s.obs[:3].astype(float))
+    z = float(s.obs[2])
+    drive(s, 15, held=("Right",))
+    after = geom.to_pixel(s.obs[:3].astype(float))
+    assert after[0] - before[0] > 3 and abs(after[1] - before[1]) < 0.5 * (after[0] - before[0])  # right on the screen
+    assert abs(float(s.obs[2]) - z) < 0.01  # on the table's plane
+    drive(s, 10, held=("w",))
+    assert float(s.obs[2]) > z + 0.03  # w raises the hand

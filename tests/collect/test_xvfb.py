@@ -59,7 +59,8 @@ def key_table(env: str, device: str) -> dict[str, str]:
 def start(display: str, args: list[str]) -> tuple[subprocess.Popen, str]:
     proc = subprocess.Popen([*ILKIT, "record", *args, "--json"], env=x_env(display), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    wid = xdo(display, "search", "--sync", "--pid", str(proc.pid))  # SDL's WM_NAME is UTF-8, which xdotool's --name misses
+    # by pid (SDL's WM_NAME is UTF-8, which xdotool's --name misses), and mapped (SDL makes a hidden window first)
+    wid = xdo(display, "search", "--sync", "--onlyvisible", "--pid", str(proc.pid))
     xdo(display, "windowfocus", "--sync", wid.splitlines()[0])
     time.sleep(0.5)
     return proc, wid.splitlines()[0]

@@ -80,7 +80,11 @@ class EnvMapping:
             dev.controls = {labels.get(k, k): v for k, v in dev.controls.items()}
             return dev
         if name == "mouse":
-            return MouseDevice()
+            dev = MouseDevice()
+            dev.controls = {"target": "pointer", "grab": "button1"}
+            if self.grip:
+                dev.controls.update({"height": "wheel", "grip": "button3"})
+            return dev
         if name == "gamepad":
             return GamepadDevice(gain=self.gain)
         raise IlkitError(f"--device {name!r}: use keyboard, mouse or gamepad")
