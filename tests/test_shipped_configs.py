@@ -7,14 +7,17 @@ import pytest
 from ilkit.bench.chunking import ChunkingConfig
 from ilkit.bench.compounding import CompoundingConfig
 from ilkit.bench.dagger import BenchConfig
+from ilkit.bench.interfaces import InterfacesConfig
 from ilkit.bench.multimodal import MultimodalConfig
+from ilkit.bench.recorder import RecorderConfig
 from ilkit.bench.suite import SuiteConfig
 from ilkit.cli import DemoConfig
 from ilkit.config import from_dict, read_file
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
-           "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, "bench/dagger": BenchConfig}
+           "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, "bench/dagger": BenchConfig,
+           "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig}
 
 
 def config_class(path: Path) -> type:
