@@ -220,7 +220,7 @@ def test_dagger_run_resume_and_human_gate(tmp_path):
     assert [r["round"] for r in more["rounds"]] == [0, 1, 2]
     again = ilkit("dagger", "track", "--rounds", "1", "--out", str(run), ok=False)
     assert again.returncode == 2 and "--resume" in again.stderr
-    human = ilkit("dagger", "fork", "--gate", "human", "--num-envs", "2", "--rounds", "1", "--out", str(tmp_path / "h"), ok=False)
+    human = ilkit("dagger", "fork", "--gate", "human", "--set", "num_envs=2", "--rounds", "1", "--out", str(tmp_path / "h"), ok=False)
     assert human.returncode == 2 and "num_envs must be 1" in human.stderr and len(human.stderr.strip().splitlines()) == 1
     person = ilkit("dagger", "fork", "--gate", "auto", "--device", "mouse", "--out", str(tmp_path / "h"), ok=False)
     assert person.returncode == 2 and "--device set how a person takes over: they need --gate human" in person.stderr

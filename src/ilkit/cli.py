@@ -268,7 +268,6 @@ def dagger(
     demos: Optional[int] = typer.Option(None, "--demos", help="Initial expert episodes to collect (default 20)."),
     gate: Optional[str] = typer.Option(None, "--gate", help="none (DAgger), auto (HG-DAgger, simulated supervisor) or human (gate.kind)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of demos, rollouts and training (default 0)."),
-    num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs stepped together (default 16; 1, and only 1, with --gate human)."),
     device: Optional[str] = typer.Option(None, "--device", help="--gate human: keyboard (Space takes over), gamepad (RB) or mouse (button 1)."),
     fps: Optional[float] = typer.Option(None, "--fps", help="--gate human: control steps a second (default: the env's rate, at most 30)."),
     gate_mode: Optional[str] = typer.Option(None, "--gate-mode", help="--gate human: hold (drive while held) or toggle (press on, press off)."),
@@ -290,7 +289,7 @@ def dagger(
     person = [name for name, v in (("--device", device), ("--fps", fps), ("--gate-mode", gate_mode)) if v is not None]
     if resume is not None:
         given = [name for name, v in (("--out", out), ("--policy", policy), ("--demos", demos), ("--gate", gate), ("--seed", seed),
-                                      ("--num-envs", num_envs), ("--device", device), ("--fps", fps), ("--gate-mode", gate_mode),
+                                      ("--device", device), ("--fps", fps), ("--gate-mode", gate_mode),
                                       ("--env-kwargs", env_kwargs), ("--config", config), ("--set", sets)) if v]
         if given:
             raise IlkitError(f"--resume {resume} continues with the run's saved settings (RUNDIR/dagger.json); "
@@ -305,7 +304,7 @@ def dagger(
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
         if gate not in (None, "none", "auto", "human"):
             raise IlkitError(f"--gate {gate!r}: use none, auto or human")
-        flags = {"env": env, "policy.head": policy, "rounds": rounds, "demos": demos, "seed": seed, "num_envs": num_envs,
+        flags = {"env": env, "policy.head": policy, "rounds": rounds, "demos": demos, "seed": seed,
                  "device": device, "fps": fps, "gate.mode": gate_mode,
                  "env_kwargs": parse_env_kwargs(env_kwargs) or None, "gate.kind": gate if gate not in (None, "none") else None}
         sets = list(sets or []) + (["gate=null"] if gate == "none" else [])
@@ -314,7 +313,7 @@ def dagger(
         if person and not human:
             raise IlkitError(f"{', '.join(person)} set how a person takes over: they need --gate human")
         if human:
-            data.setdefault("num_envs", 1)  # one person, one window
+            data.setdefault("num_envs", 1)  # one person, one window (``--set num_envs=N`` > 1 is refused)
         cfg = from_dict(DaggerConfig, data, str(config) if config is not None else "settings")
         run = DaggerRun(cfg, out)
     rows = run.run(progress=None if json_out else lambda r: typer.echo(round_line(r)))

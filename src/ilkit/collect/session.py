@@ -65,7 +65,7 @@ class View:
 
     phase: str
     episode: int
-    """1-based number of the episode in front of the person (this session's count)."""
+    """1-based number of the episode in front of the person, counted from the start of the recording."""
     episodes: int
     saved: int
     elapsed_s: float
