@@ -77,7 +77,14 @@ def record(
                                                "fps": fps, "resume": resume or None, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
     if keys:
         table = key_table_for(cfg.env, cfg.device, cfg.mode, env_kwargs=cfg.env_kwargs)
-        _out({"keys": table.to_json()}, json_out, "\n".join(table.lines()))
+        obj: dict = {"keys": table.to_json()}
+        lines = table.lines()
+        if cfg.device == "gamepad":  # which pads pygame sees now (none: recording would stop with a one-line error)
+            from ilkit.collect.devices import list_gamepads
+
+            obj["gamepads"] = list_gamepads()
+            lines.append(f"gamepads: {', '.join(obj['gamepads']) or 'none connected'}")
+        _out(obj, json_out, "\n".join(lines))
         return
     if out is None:
         raise IlkitError("give --out DIR (the dataset to record into), or --keys to print the key table")

@@ -73,3 +73,18 @@ def test_refused_modes_and_devices_are_one_line():
         key_table_for("fork", "keyboard", "kinesthetic")
     with pytest.raises(IlkitError, match="no teleop mapping"):
         key_table_for("track", "keyboard")
+
+
+def test_cli_key_table_json_and_the_gamepads_pygame_sees():
+    import json
+
+    from typer.testing import CliRunner
+
+    from ilkit.cli import app
+
+    res = CliRunner().invoke(app, ["record", "fork", "--device", "gamepad", "--keys", "--json"])
+    assert res.exit_code == 0, res.output
+    obj = json.loads(res.output.strip().splitlines()[-1])
+    assert obj["keys"]["save"] == "Right" and isinstance(obj["gamepads"], list)  # the pad steers with sticks, not arrows
+    out = CliRunner().invoke(app, ["record", "fork", "--device", "keyboard", "--keys"]).output
+    assert "steer_left   Left" in out and "gamepads" not in out
