@@ -1,4 +1,15 @@
-"""Conversions between the (Da,) action arrays agents and datasets use and what ``env.step`` takes."""
+"""Conversions between the (Da,) action arrays agents and datasets use and what ``env.step`` takes, and the
+pixel-observation convention every built-in env follows.
+
+Pixel observations (env option ``obs="pixels"``) are a ``gymnasium.spaces.Dict``::
+
+    {"state": Box((d,), float32),          # proprioception: what the agent knows of itself (per env)
+     "image": Box((H, W, 3), uint8)}       # one camera, HWC; a second camera would be "image.<name>"
+
+``state`` never holds what the task is about (obstacle, road, block, goal): that comes from the image.
+A scripted expert still needs the full state; it reads it from the env it is bound to
+(``ilkit.envs.experts.expert_state``), never from the observation.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +17,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from ilkit.errors import IlkitError
+
+STATE = "state"
+IMAGE = "image"
+OBS_TYPES = ("state", "pixels")
+"""The ``obs`` option of the built-in envs: low-dimensional state (a Box), or pixels (a Dict, above)."""
 
 
 def to_env_action(action: np.ndarray, space: gym.Space) -> Any:
@@ -20,3 +38,48 @@ def from_env_action(action: Any, space: gym.Space) -> np.ndarray:
     if isinstance(space, gym.spaces.Discrete):
         return np.array([int(np.asarray(action).reshape(-1)[0])], dtype=np.int64)
     return np.asarray(action, dtype=np.float32).reshape(-1)
+
+
+def check_obs_type(obs: str, choices: tuple[str, ...] = OBS_TYPES) -> str:
+    """``obs`` if it is one of ``choices``, else a ValueError naming them (``make_env`` makes it one line)."""
+    if obs not in choices:
+        raise ValueError(f"obs must be one of {', '.join(choices)}, got {obs!r}")
+    return obs
+
+
+def pixel_space(state: gym.spaces.Box, height: int, width: int) -> gym.spaces.Dict:
+    """The Dict space of pixel observations: ``state`` (float32) and one (H, W, 3) uint8 ``image``."""
+    return gym.spaces.Dict({
+        STATE: gym.spaces.Box(state.low.astype(np.float32), state.high.astype(np.float32), dtype=np.float32),
+        IMAGE: gym.spaces.Box(0, 255, shape=(int(height), int(width), 3), dtype=np.uint8),
+    })
+
+
+def image_keys(space: gym.Space) -> list[str]:
+    """The camera keys of a pixel-observation space (``image`` first, then ``image.<name>`` sorted); [] for others."""
+    if not isinstance(space, gym.spaces.Dict):
+        return []
+    return sorted((k for k in space.spaces if k == IMAGE or k.startswith(IMAGE + ".")), key=lambda k: (k != IMAGE, k))
+
+
+def is_pixel_space(space: gym.Space) -> bool:
+    """True for a Dict with a float ``state`` Box and at least one (H, W, 3) uint8 image Box."""
+    if not isinstance(space, gym.spaces.Dict) or not isinstance(space.spaces.get(STATE), gym.spaces.Box):
+        return False
+    cams = [space[k] for k in image_keys(space)]
+    return bool(cams) and all(isinstance(c, gym.spaces.Box) and c.dtype == np.uint8 and len(c.shape) == 3
+                              and c.shape[2] == 3 for c in cams)
+
+
+def check_last_obs(last: dict[str, np.ndarray] | None, seen: Any, env: str) -> None:
+    """Raises IlkitError unless ``seen`` (a pixel observation, or None for no check) is the one the env returned
+    last, ``last``: equal arrays under every key.
+
+    An expert of a pixel-observation env reads the full state from the env it is bound to; this catches an
+    expert bound to another env than the one that produced the observation (or to one never reset)."""
+    if last is None:
+        raise IlkitError(f"{env}: the expert's env has no observation yet: bind the expert to the env it observes "
+                         "(make_expert(name, env)) and reset that env")
+    if seen is not None and not all(k in seen and np.array_equal(seen[k], v) for k, v in last.items()):
+        raise IlkitError(f"{env}: the observation is not this env's last one: bind the expert to the env that "
+                         "produced it (make_expert(name, env))")
