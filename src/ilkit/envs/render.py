@@ -51,6 +51,102 @@ def _disc(img: np.ndarray, r: int, c: int, radius: float, color: tuple[int, int,
     img[(rr - r) ** 2 + (cc - c) ** 2 <= radius**2] = color
 
 
+# ---- small anti-aliased pictures for pixel observations (drawn at their size every step) -----------------
+# Pixel (row, col) covers [row, row + 1) x [col, col + 1) of the picture's pixel grid: float pixel
+# coordinates whose integer values are pixel centres are ``u = col``, ``v = row``. Shapes are drawn with
+# their coverage of each pixel (approximated by clip(half-width + 0.5 - distance, 0, 1)), so a car moving
+# by a tenth of a pixel changes the picture.
+GRASS, ROAD, GOAL_LINE = (70, 140, 70), (90, 90, 95), (240, 240, 240)
+OBSTACLE, CAR, NOSE = (200, 50, 50), (60, 120, 230), (255, 255, 255)
+
+
+def _coverage(dist: np.ndarray, half: float) -> np.ndarray:
+    """Fraction of a pixel covered by a shape whose edge lies ``half - dist`` pixels beyond the pixel's centre."""
+    return np.clip(half + 0.5 - dist, 0.0, 1.0)
+
+
+def _blend(img: np.ndarray, alpha: np.ndarray, color: tuple[int, int, int]) -> None:
+    """``img`` (h, w, 3) uint8 <- ``alpha`` (h, w) of ``color`` over it, rounded."""
+    a = alpha[..., None].astype(np.float32)
+    img[:] = (img * (1.0 - a) + np.asarray(color, np.float32) * a + 0.5).astype(np.uint8)
+
+
+def blend_disc(img: np.ndarray, v: float, u: float, radius: float, color: tuple[int, int, int]) -> None:
+    """Draws an anti-aliased disc of ``radius`` pixels centred at float pixel (``u``, ``v``) into ``img``, in place."""
+    h, w, _ = img.shape
+    r0, r1 = max(int(np.floor(v - radius - 1)), 0), min(int(np.ceil(v + radius + 1)) + 1, h)
+    c0, c1 = max(int(np.floor(u - radius - 1)), 0), min(int(np.ceil(u + radius + 1)) + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return
+    rr = np.arange(r0, r1, dtype=np.float32)[:, None] - v
+    cc = np.arange(c0, c1, dtype=np.float32)[None, :] - u
+    _blend(img[r0:r1, c0:c1], _coverage(np.sqrt(rr * rr + cc * cc), radius), color)
+
+
+class ForkPainter:
+    """Fork's whole road seen from above, ``height`` pixels tall, for pixel observations (no trail: the
+    picture shows the present only). The view is fixed: the road, the goal line, the obstacle, the car
+    (at least a pixel in radius) and a white dot ahead of it that shows its heading."""
+
+    def __init__(self, height: int, half_width: float, length: float) -> None:
+        self.half_width, self.length = float(half_width), float(length)
+        self.scale = height / (length + 2 * MARGIN)  # pixels per world unit
+        self.shape = (int(height), int(round((2 * half_width + 2 * MARGIN) * self.scale)))
+        h, w = self.shape
+        bg = np.empty((h, w, 3), np.uint8)
+        bg[:] = GRASS
+        u_mid, _ = self.pixel(0.0, 0.0)
+        road = _coverage(np.abs(np.arange(w, dtype=np.float32) - u_mid), half_width * self.scale)
+        _blend(bg, np.broadcast_to(road, (h, w)), ROAD)
+        _, v_goal = self.pixel(0.0, length)
+        line = _coverage(np.abs(np.arange(h, dtype=np.float32) - v_goal), max(0.5, 0.05 * self.scale))
+        _blend(bg, line[:, None] * (road[None, :] > 0), GOAL_LINE)
+        self.background = bg
+
+    def pixel(self, x: float, y: float) -> tuple[float, float]:
+        """Float pixel (u, v) of world point (x, y); y grows up the picture."""
+        return (x + self.half_width + MARGIN) * self.scale - 0.5, (self.length + MARGIN - y) * self.scale - 0.5
+
+    def paint(self, state: np.ndarray, obstacle: np.ndarray, obstacle_r: float, car_r: float) -> np.ndarray:
+        """A fresh (H, W, 3) uint8 picture of the car at ``state`` (x, y, heading) and the obstacle at (x, y)."""
+        img = self.background.copy()
+        u, v = self.pixel(*obstacle)
+        blend_disc(img, v, u, obstacle_r * self.scale, OBSTACLE)
+        x, y, th = (float(s) for s in state[:3])
+        u, v = self.pixel(x, y)
+        blend_disc(img, v, u, max(car_r * self.scale, 1.0), CAR)
+        u, v = self.pixel(x + 2.5 * car_r * np.sin(th), y + 2.5 * car_r * np.cos(th))
+        blend_disc(img, v, u, 0.5, NOSE)
+        return img
+
+
+class TrackPainter:
+    """Track's road seen from above by a camera that rides with the car, ``size`` x ``size`` pixels.
+
+    Rows are steps along the road (one row a step, the road ahead up the picture, ``behind`` rows behind the
+    car); columns are lateral offsets from the car, ``half_view`` world units to each side. The car sits at
+    a fixed pixel, the lane (``lane`` to each side of the centre line) moves under it."""
+
+    def __init__(self, size: int, lane: float, half_view: float = 3.0, behind: int | None = None) -> None:
+        self.shape = (int(size), int(size))
+        self.scale = size / (2 * half_view)  # pixels per lateral world unit
+        self.lane = float(lane)
+        self.behind = size // 8 if behind is None else int(behind)
+        self.car_pixel = ((size - 1) / 2, size - 1 - self.behind)  # (u, v)
+        self.steps = np.arange(size - 1 - self.behind, -self.behind - 1, -1)  # (H,) step offset of each row from now
+        self._cols = np.arange(size, dtype=np.float32)
+
+    def paint(self, offsets: np.ndarray, car_r: float) -> np.ndarray:
+        """A fresh picture; ``offsets`` (H,) is the road centre minus the car's x at each row's step (``steps``)."""
+        h, w = self.shape
+        img = np.empty((h, w, 3), np.uint8)
+        img[:] = GRASS
+        u_centre = self.car_pixel[0] + np.asarray(offsets, np.float32)[:, None] * self.scale  # (H, 1)
+        _blend(img, _coverage(np.abs(self._cols[None, :] - u_centre), self.lane * self.scale), ROAD)
+        blend_disc(img, self.car_pixel[1], self.car_pixel[0], max(car_r * self.scale, 1.0), CAR)
+        return img
+
+
 SKIN, SLEEVE = (224, 172, 140), (60, 70, 120)
 
 
