@@ -16,15 +16,27 @@ expert, and the gate says in one line which one a setting needs:
 
 Each depends on the observation alone (one expert answers for every rollout env's gate), so a script
 defines them as static methods: ``ExpertClass.risk`` is then the same function the registry reports.
+They read state observations; given a pixel observation (a dict) they raise a one-line error.
+
+Pixel observations (``obs="pixels"``, ``ilkit.envs.spaces``) hold only the agent's proprioception and an
+image, not what a script needs (the obstacle, the goal). A scripted expert therefore acts on the state of
+the env it is bound to (``make_expert(name, env)``): ``expert_state(env, obs)`` is ``obs`` itself for a
+state observation, and ``env.state_observation(obs)`` for a pixel one, the observation ``obs="state"``
+would have given at that step. That call checks ``obs`` against the env's last observation, so an expert
+bound to another env (such as the probe env the parallel runner binds experts to, which never steps) is a
+one-line error, not a wrong action.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, Protocol, runtime_checkable
 
+import gymnasium as gym
 import numpy as np
 
 from ilkit.envs.fork import CAR_RADIUS, OBSTACLE_RADIUS, ROAD_HALF_WIDTH
+from ilkit.errors import IlkitError
 
 
 @runtime_checkable
@@ -38,6 +50,24 @@ class Expert(Protocol):
     def reset(self, *, seed: int | None = None) -> None: ...
 
     def act(self, obs: np.ndarray) -> Any: ...
+
+
+def expert_state(env: gym.Env, obs: Any) -> np.ndarray:
+    """The state observation a scripted expert acts on: ``obs`` itself, or for a pixel observation (a dict) the
+    state observation of ``env`` (the env the expert is bound to, which produced ``obs``); see above."""
+    if not isinstance(obs, Mapping):
+        return np.asarray(obs)
+    if env is None:
+        raise IlkitError("a scripted expert given a pixel observation needs its env: make_expert(name, env)")
+    return np.asarray(env.get_wrapper_attr("state_observation")(obs))
+
+
+def flat_state(obs: Any, who: str) -> np.ndarray:
+    """``obs`` as a flat float64 array; a pixel observation (a dict) is a one-line error naming ``who``."""
+    if isinstance(obs, Mapping):
+        raise IlkitError(f"{who} reads a state observation, got a pixel observation (keys {', '.join(obs)}): "
+                         "pass it env.state_observation() of the env that produced it")
+    return np.asarray(obs, dtype=np.float64).reshape(-1)
 
 
 class ForkExpert:
@@ -70,6 +100,7 @@ class ForkExpert:
     EARLY = 0.6
 
     def __init__(self, env: Any, noise: float = 0.05, clearance: float = 1.0) -> None:
+        self.env = env
         base = env.unwrapped
         self.bins: np.ndarray | None = getattr(base, "bins", None)
         self.noise = noise
@@ -82,8 +113,8 @@ class ForkExpert:
         self.side = float(self._rng.choice([-1.0, 1.0]))
 
     def steering(self, obs: np.ndarray) -> float:
-        """The noiseless continuous steering command for one observation."""
-        x, y, heading, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
+        """The noiseless continuous steering command for one state observation (6,)."""
+        x, y, heading, _, dx, dy = (float(v) for v in flat_state(obs, "ForkExpert.steering")[:6])
         ox, oy = x + dx, y + dy
         in_swing = y >= oy - self.DECIDE
         if not in_swing and y >= oy - self.DECIDE - self.EARLY and abs(heading) > self.COMMIT_HEADING:
@@ -100,13 +131,15 @@ class ForkExpert:
     @staticmethod
     def risk(obs: Any, obstacle_margin: float = 0.2, edge_margin: float = 0.3) -> bool:
         """True when the car is within ``obstacle_margin`` of touching the obstacle or ``edge_margin`` of the road edge."""
-        x, _, _, _, dx, dy = (float(v) for v in np.asarray(obs).reshape(-1)[:6])
+        x, _, _, _, dx, dy = (float(v) for v in flat_state(obs, "ForkExpert.risk")[:6])
         near_obstacle = np.hypot(dx, dy) < OBSTACLE_RADIUS + CAR_RADIUS + obstacle_margin
         near_edge = abs(x) > ROAD_HALF_WIDTH - CAR_RADIUS - edge_margin
         return bool(near_obstacle or near_edge)
 
-    def act(self, obs: np.ndarray) -> Any:
-        steer = float(np.clip(self.steering(obs) + self.noise * self._rng.standard_normal(), -1.0, 1.0))
+    def act(self, obs: Any) -> Any:
+        """The action at ``obs`` (a state or pixel observation of the env this expert is bound to)."""
+        noise = self.noise * self._rng.standard_normal()
+        steer = float(np.clip(self.steering(expert_state(self.env, obs)) + noise, -1.0, 1.0))
         if self.bins is not None:
             return int(np.argmin(np.abs(self.bins - steer)))
         return np.array([steer], np.float32)
