@@ -12,6 +12,14 @@ two) is a crash. A policy that regresses the mean of a bimodal expert fails here
                x=-2        0        x=+2
 
 Observation (float32, 6): x, y, heading (rad), speed, obstacle x - car x, obstacle y - car y.
+With ``obs="pixels"`` (``ilkit.envs.spaces``) it is a dict instead: ``state`` (float32, 2) = heading, speed
+(what the car knows of itself), and ``image`` (``image_size`` x about 0.45 ``image_size`` x 3, uint8) = the
+whole road from above (``ilkit.envs.render.ForkPainter``): road, goal line, obstacle, car and a dot ahead of
+the car for its heading; no trail (the picture shows the present only). The view is fixed, not centred on
+the car: the decision reads where the obstacle is relative to the car *and* to the road's edges, which a
+fixed view shows at once (a car-centred one would have to span most of the road anyway to keep the obstacle
+in view from the start). The position and the obstacle come from the image only; the scripted expert reads
+the full state from its env (``state_observation``).
 Action: steering in [-1, 1] (angular velocity = steering * max_turn). ``ForkDiscrete-v0`` bins it.
 Episode ends on collision or leaving the road (failure), on crossing the goal line (success,
 ``info["is_success"]``), or after ``max_steps`` (truncated).
@@ -39,6 +47,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ilkit.envs.render import ForkPainter
+from ilkit.envs.spaces import IMAGE, STATE, check_last_obs, check_obs_type, pixel_space
+
 ROAD_HALF_WIDTH = 2.0
 LENGTH = 10.0
 OBSTACLE_RADIUS = 0.5
@@ -49,6 +60,7 @@ MAX_TURN = 1.5  # rad/s at |steering| = 1
 MAX_STEPS = 200
 GUST_AT = (0.5, 0.6)  # lateral offset from the obstacle's line at which a gust lands (drawn per episode)
 GUST_SIZE = (0.4, 0.5)  # lateral push back toward that line (drawn per episode)
+IMAGE_SIZE = 96  # height of obs="pixels" images (96 x 44): the car is then 2.6 pixels across
 
 
 class ForkEnv(gym.Env):
@@ -57,7 +69,10 @@ class ForkEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(1 / DT)}
 
     def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS,
-                 gust: float = 0.0) -> None:
+                 gust: float = 0.0, obs: str = "state", image_size: int = IMAGE_SIZE) -> None:
+        check_obs_type(obs)
+        if not 32 <= image_size <= 512:
+            raise ValueError(f"image_size must be in [32, 512] pixels, got {image_size}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         for name, v in (("perturb", perturb), ("gust", gust)):
@@ -68,7 +83,15 @@ class ForkEnv(gym.Env):
         self.gust = float(gust)
         self.max_steps = int(max_steps)
         high = np.array([ROAD_HALF_WIDTH + 1, LENGTH + 2, np.pi, 2 * SPEED, 2 * ROAD_HALF_WIDTH + 2, LENGTH + 2], np.float32)
-        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.state_space = spaces.Box(-high, high, dtype=np.float32)
+        """The space of ``state_observation()`` (the observation with ``obs="state"``)."""
+        self.observation_space: spaces.Space = self.state_space
+        self._painter: ForkPainter | None = None
+        if obs == "pixels":
+            self._painter = ForkPainter(int(image_size), ROAD_HALF_WIDTH, LENGTH)
+            proprio = spaces.Box(np.array([-np.pi, 0.0], np.float32), np.array([np.pi, 2 * SPEED], np.float32))
+            self.observation_space = pixel_space(proprio, *self._painter.shape)
+        self._last_obs: dict[str, np.ndarray] | None = None
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._state = np.zeros(3)  # x, y, heading
         self._obstacle = np.zeros(2)
@@ -81,7 +104,7 @@ class ForkEnv(gym.Env):
         self._gust_size = 0.0
 
     # ---- gymnasium API ------------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         super().reset(seed=seed)
         rng = self.np_random
         self._state = np.array([rng.uniform(-0.1, 0.1), 0.0, rng.uniform(-0.05, 0.05)])
@@ -102,7 +125,7 @@ class ForkEnv(gym.Env):
             self._gust_at, self._gust_size = (at, size) if hits else (None, 0.0)
         return self._obs(), self._info(False, False, False)
 
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         steer = float(np.clip(self._steering(action), -1.0, 1.0))
         x, y, th = self._state
         th = th + steer * MAX_TURN * DT
@@ -147,10 +170,24 @@ class ForkEnv(gym.Env):
             self._obstacle[0] += self._perturb_size
         self._perturbation = self._perturb_kind
 
-    def _obs(self) -> np.ndarray:
+    def state_observation(self, seen: Any = None) -> np.ndarray:
+        """The (6,) observation ``obs="state"`` gives now, whatever ``obs`` is: what a scripted expert reads.
+
+        ``seen``: the pixel observation the caller acts on; an IlkitError if it is not the one this env
+        returned last (the caller holds another env's observation)."""
+        if self._painter is not None:
+            check_last_obs(self._last_obs, seen, "fork")
         x, y, th = self._state
         obs = np.array([x, y, th, SPEED, self._obstacle[0] - x, self._obstacle[1] - y], np.float32)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+        return np.clip(obs, self.state_space.low, self.state_space.high)
+
+    def _obs(self) -> np.ndarray | dict[str, np.ndarray]:
+        if self._painter is None:
+            return self.state_observation()
+        state = np.array([np.clip(self._state[2], -np.pi, np.pi), SPEED], np.float32)
+        image = self._painter.paint(self._state, self._obstacle, OBSTACLE_RADIUS, CAR_RADIUS)
+        self._last_obs = {STATE: state, IMAGE: image}
+        return dict(self._last_obs)
 
     def _info(self, success: bool, collision: bool, off_road: bool) -> dict[str, Any]:
         return {
@@ -175,8 +212,9 @@ class ForkDiscreteEnv(ForkEnv):
     """Fork with steering in ``n_bins`` evenly spaced values from -1 to 1 (``Discrete(n_bins)``)."""
 
     def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS, n_bins: int = 5,
-                 gust: float = 0.0) -> None:
-        super().__init__(render_mode=render_mode, perturb=perturb, max_steps=max_steps, gust=gust)
+                 gust: float = 0.0, obs: str = "state", image_size: int = IMAGE_SIZE) -> None:
+        super().__init__(render_mode=render_mode, perturb=perturb, max_steps=max_steps, gust=gust, obs=obs,
+                         image_size=image_size)
         if n_bins < 2:
             raise ValueError(f"n_bins must be >= 2, got {n_bins}")
         self.bins = np.linspace(-1.0, 1.0, n_bins)
