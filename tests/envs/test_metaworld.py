@@ -67,7 +67,7 @@ def test_relative_observation_appends_goal_and_object_offsets():
     assert info["is_success"] and steps < 500, "the expert reads the first 39 dimensions"
     full.close()
     rel.close()
-    with pytest.raises(IlkitError, match="obs must be one of full, relative, got 'rel'"):
+    with pytest.raises(IlkitError, match="obs must be one of full, relative, pixels, got 'rel'"):
         make_env("metaworld/reach-v3", obs="rel")
 
 
