@@ -1,7 +1,8 @@
 """Built-in envs, adapters to external ones, and their experts.
 
 Importing this package registers the built-in Gymnasium ids (``register_envs``); optional packages
-(Meta-World, gym-pusht, Box2D) load only when their env is made.
+(Meta-World, gym-pusht, Box2D) load only when their env is made. Every built-in env but lunarlander also
+gives image observations with ``obs="pixels"`` (``ilkit.envs.spaces``; per env: ``ilkit.envs.registry``).
 """
 
 import gymnasium as gym

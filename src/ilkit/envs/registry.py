@@ -2,6 +2,19 @@
 
 Fixed names live in ``ENVS``; families such as ``metaworld/<task>`` register a prefix in ``PREFIXES``.
 Any other registered Gymnasium id also works (without an expert).
+
+Observations: a float32 Box by default; with the env option ``obs="pixels"`` (``--env-kwargs obs=pixels``)
+a Dict of ``state`` (float32, proprioception only) and ``image`` (H, W, 3 uint8, one camera), as
+``ilkit.envs.spaces`` describes:
+
+    env                         state (float32)             image (uint8)           option for its size
+    fork, fork-discrete         (2,) heading, speed         96 x 44, whole road     image_size (height)
+    track                       (1,) forward speed          64 x 64, car-centred    image_size
+    pusht                       (2,) agent x, y             96 x 96, gym-pusht's    image_size
+    metaworld/<task>            (4,) hand xyz, gripper      84 x 84, ``camera``     image_size
+
+Scripted experts act on pixel-observation envs too: they read the full state from the env they are bound
+to (``ilkit.envs.experts.expert_state``).
 """
 
 from __future__ import annotations
