@@ -108,7 +108,7 @@ def test_train_obs_dims_and_eval_under_the_demos_env_kwargs(tmp_path):
         (["bench", "multimodal", "--out", "/nonexistent/m", "--head-kwargs", "mdn:components=0"], "components=0 is invalid"),
         (["bench", "chunking", "--out", "/nonexistent/c", "--hidden", "0"], "hidden must be >= 1"),
         (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "lunarlander", "--discrete-policy", "mse"], "needs continuous actions"),
-        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "pusht"], "task 'pusht' has no scripted expert"),
+        (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "CartPole-v1"], "task 'CartPole-v1' has no scripted expert"),
         (["bench", "suite", "--out", "/nonexistent/s", "--tasks", "fork", "--execute", "bogus"], "unknown executor"),
         (["dagger", "fork", "--out", "/tmp/never-made", "--query", "disagreement:0.1"], "needs train_seeds >= 2"),
         (["bench", "dagger", "--envs", "fork", "--query", "disagreement:0.1"], "needs train_seeds >= 2"),

@@ -53,5 +53,5 @@ def test_a_smoother_hand_records_smoother_actions(tmp_path):
 def test_an_env_without_expert_or_pointer_model_is_one_line(tmp_path):
     with pytest.raises(IlkitError, match="interface 'voice'"):
         record_with_operator("fork", tmp_path / "v", "voice", 1)
-    with pytest.raises(IlkitError, match="no scripted expert"):
-        record_with_operator("pusht", tmp_path / "p", "mouse", 1)
+    with pytest.raises(IlkitError, match="'CartPole-v1' has no teleop mapping"):  # nor a scripted expert
+        record_with_operator("CartPole-v1", tmp_path / "p", "mouse", 1)

@@ -12,6 +12,7 @@ from ilkit.algos.dagger.report import round_line
 from ilkit.collect.devices import InputState
 from ilkit.config import from_dict
 from ilkit.data import Dataset
+from ilkit.envs.registry import ENVS, EnvSpec
 from ilkit.errors import IlkitError
 from ilkit.policies.config import PolicySpec
 
@@ -129,8 +130,10 @@ def test_one_person_drives_one_env_and_old_configs_still_load(tmp_path):
     assert cfg.device == "keyboard" and cfg.fps is None and cfg.gate.mode == "hold"
 
 
-def test_a_human_run_on_an_env_without_a_scripted_expert_asks_for_data(tmp_path):
+def test_a_human_run_on_an_env_without_a_scripted_expert_asks_for_data(tmp_path, monkeypatch):
     pytest.importorskip("gym_pusht")
+    # Every built-in env with a teleop mapping has a scripted expert: a pusht without one stands in.
+    monkeypatch.setitem(ENVS, "pusht", EnvSpec("pusht", ENVS["pusht"].make))
     with pytest.raises(IlkitError, match="pusht: it has no scripted expert.*pass --data DIR"):
         DaggerRun(DaggerConfig(env="pusht", gate=GateConfig(kind="human"), num_envs=1), tmp_path / "run", window=FakeScreen([]))
     assert not (tmp_path / "run").exists()

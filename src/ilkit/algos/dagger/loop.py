@@ -259,7 +259,7 @@ class DaggerRun:
 
     def evaluate(self, policy: Policy) -> dict[str, float | None]:
         """The learner alone on the eval seeds, with the scripted expert watching (labels only, never acting);
-        never the person. Without a scripted expert (a human run on pusht) the disagreement is None."""
+        never the person. Without a scripted expert (a human run on an env without one) the disagreement is None."""
         cfg = self.cfg
         res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
                            list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
