@@ -5,7 +5,8 @@ Action (2): the agent's target position in [0, 512]^2 (a PD controller drives th
 ``info["is_success"]`` is gym-pusht's: coverage of the goal region above 95%, which also ends the
 episode; ``info["coverage"]`` is that fraction. The step limit is 300 (10 Hz).
 
-There is no scripted expert: PushT demonstrations come from teleop (mouse), a later issue.
+The scripted expert (``ilkit.envs.pusht_expert.PushTExpert``) plans pushes on a copy of the simulator;
+it reads the bound env's exact state, so it is built for one env (as every expert here is).
 """
 
 from __future__ import annotations

@@ -58,7 +58,7 @@ ENVS: dict[str, EnvSpec] = {
                            _lazy("ilkit.envs.lunarlander", "LunarLanderExpert"), {"continuous": False}),
     "lunarlander-continuous": EnvSpec("lunarlander-continuous", _lazy("ilkit.envs.lunarlander", "make_lunarlander"),
                                       _lazy("ilkit.envs.lunarlander", "LunarLanderExpert"), {"continuous": True}),
-    "pusht": EnvSpec("pusht", _lazy("ilkit.envs.pusht", "make_pusht")),  # no scripted expert (see envs/pusht.py)
+    "pusht": EnvSpec("pusht", _lazy("ilkit.envs.pusht", "make_pusht"), _lazy("ilkit.envs.pusht_expert", "PushTExpert")),
 }
 # prefix -> function(rest_of_name) -> EnvSpec, e.g. "metaworld/" -> spec for "push-v3"
 PREFIXES: dict[str, Callable[[str], EnvSpec]] = {
