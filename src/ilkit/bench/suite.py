@@ -28,7 +28,7 @@ from ilkit.policies.config import PolicySpec
 
 METAWORLD_TASKS = ["metaworld/reach-v3", "metaworld/push-v3", "metaworld/door-open-v3",
                    "metaworld/drawer-close-v3", "metaworld/button-press-v3"]
-# pusht is left out: it has no scripted expert reaching 80% success (see envs/pusht.py).
+# pusht is not a default task (its expert plans, seconds an episode): add it with --tasks.
 DEFAULT_TASKS = [*METAWORLD_TASKS, "lunarlander"]
 COLUMNS = ["env", "policy", "demos", "success_rate", "expert_success_rate", "mean_return", "expert_mean_return",
            "return_ratio", "train_seconds", "eval_episodes"]
