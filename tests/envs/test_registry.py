@@ -38,3 +38,14 @@ def test_register_envs_is_idempotent_and_keeps_the_step_limits():
     assert all(i in gym.registry for i in BUILTIN_IDS)
     assert gym.registry["ilkit/Fork-v0"].max_episode_steps == MAX_STEPS
     assert gym.registry["ilkit/Track-v0"].max_episode_steps is None, "track's horizon is an env option"
+
+
+def test_an_env_that_cannot_render_says_so_in_one_line():
+    import warnings
+
+    from ilkit.envs.registry import make_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(IlkitError, match="cannot render 'rgb_array' frames"):
+            make_env("track", render_mode="rgb_array")

@@ -98,9 +98,11 @@ def make_env(name: str, *, render_mode: str | None = None, **kwargs: Any) -> gym
     try:
         return spec.make(render_mode=render_mode, **{**spec.kwargs, **kwargs})
     except (TypeError, ValueError) as e:
-        if not kwargs:
-            raise
-        raise IlkitError(f"env {name!r}: bad --env-kwargs {kwargs} ({e})") from None
+        if kwargs:
+            raise IlkitError(f"env {name!r}: bad --env-kwargs {kwargs} ({e})") from None
+        if render_mode is not None and "render" in str(e):
+            raise IlkitError(f"env {name!r} cannot render {render_mode!r} frames ({e})") from None
+        raise
 
 
 def make_expert(name: str, env: gym.Env, kind: str = "scripted") -> Any:
