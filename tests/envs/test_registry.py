@@ -44,6 +44,7 @@ def test_an_env_that_cannot_render_says_so_in_one_line():
     import warnings
 
     from ilkit.envs.registry import make_env
+    from ilkit.errors import IlkitError
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
