@@ -34,7 +34,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ilkit.data.dataset import Dataset, _fsync_dir, edit_backup_path, open_locked_log
+from ilkit.data.dataset import Dataset, _fsync_dir, edit_backup_path, open_locked_log, write_episode_table
 from ilkit.errors import IlkitError
 
 log = logging.getLogger("ilkit")
@@ -149,7 +149,7 @@ def _build(ds: Dataset, keep: list[int], staging: Path, name: Path) -> None:
             at = table.column_names.index("episode_index")
             column = pa.array(np.full(table.num_rows, new, dtype=np.int64), type=table.schema.field(at).type)
             table = table.set_column(at, table.schema.field(at), column)
-        pq.write_table(table, dst)
+        write_episode_table(table, dst, ds.info.features)
         shutil.copymode(src, dst)
     lines = []
     for line in (root / "meta" / "episodes.jsonl").read_bytes().split(b"\n"):

@@ -37,15 +37,25 @@ SOURCES = ("expert", "human", "policy", "intervention", "logged")
 INTERFACES = ("scripted", "keyboard", "mouse", "gamepad", "kinesthetic", "puppet", "logged")
 
 _DTYPES = ("float32", "float64", "int64", "int32", "uint8", "bool")
+CODECS = ("zstd",)
+"""How a feature's column may be encoded instead of the default (a parquet list of values, snappy):
+
+``zstd``  (uint8 features, e.g. camera frames) one fixed-size binary value per step holding the step's array
+          as C-order bytes (reshape with the declared shape), in a zstd-compressed, dictionary-free column.
+          Lossless; any parquet reader opens it. Against a list<uint8> column it is about 10x faster to
+          read (no per-byte repetition levels) and smaller (uint8 lists are stored as 4-byte ints)."""
 
 
 @dataclass(frozen=True)
 class Feature:
-    """One per-step array column: dtype, shape of one step, and for discrete actions the number of choices."""
+    """One per-step array column: dtype, shape of one step, for discrete actions the number of choices, and
+    how the column is encoded on disk (``codec``, one of ``CODECS``; None: a list of values, as datasets
+    written before codecs existed). The codec changes the files, never the arrays read back."""
 
     dtype: str
     shape: tuple[int, ...]
     choices: int | None = None
+    codec: str | None = None
 
     def __post_init__(self) -> None:
         if self.dtype not in _DTYPES:
@@ -53,6 +63,10 @@ class Feature:
         object.__setattr__(self, "shape", tuple(int(s) for s in self.shape))
         if self.choices is not None and (self.choices < 2 or not self.dtype.startswith("int")):
             raise IlkitError(f"a discrete feature needs an integer dtype and choices >= 2, got {self.dtype}, {self.choices}")
+        if self.codec is not None and self.codec not in CODECS:
+            raise IlkitError(f"feature codec {self.codec!r} is not one of {', '.join(CODECS)} (or leave it out)")
+        if self.codec == "zstd" and self.dtype != "uint8":
+            raise IlkitError(f"feature codec 'zstd' is for uint8 features (images), not {self.dtype}; leave the codec out")
 
     @property
     def discrete(self) -> bool:
@@ -66,16 +80,20 @@ class Feature:
         out: dict[str, Any] = {"dtype": self.dtype, "shape": list(self.shape)}
         if self.choices is not None:
             out["choices"] = self.choices
+        if self.codec is not None:
+            out["codec"] = self.codec
         return out
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "Feature":
-        shape, choices = d["shape"], d.get("choices")
+        shape, choices, codec = d["shape"], d.get("choices"), d.get("codec")
         if not isinstance(shape, list) or not all(_is_int(n) and n >= 1 for n in shape):
             raise IlkitError(f"feature shape {shape!r} is not a list of integers >= 1")
         if choices is not None and not _is_int(choices):
             raise IlkitError(f"feature choices {choices!r} is not an integer")
-        return cls(dtype=d["dtype"], shape=tuple(shape), choices=choices)
+        if codec is not None and not isinstance(codec, str):
+            raise IlkitError(f"feature codec {codec!r} is not a string")
+        return cls(dtype=d["dtype"], shape=tuple(shape), choices=choices, codec=codec)
 
 
 @dataclass
@@ -121,7 +139,7 @@ class DatasetInfo:
             info = cls(
                 env_id=d["env_id"],
                 fps=float(d["fps"]),
-                features={k: Feature.from_json(v) for k, v in d["features"].items()},
+                features={k: _feature(k, v, where) for k, v in d["features"].items()},
                 format_version=int(d.get("format_version", FORMAT_VERSION)),
                 codebase=d.get("codebase", "ilkit"),
                 extra=d.get("extra", {}),
@@ -134,6 +152,13 @@ class DatasetInfo:
             if key not in info.features:
                 raise IlkitError(f"{where}: features must include {key!r}")
         return info
+
+
+def _feature(name: str, d: Any, where: str) -> Feature:
+    try:
+        return Feature.from_json(d)
+    except IlkitError as e:
+        raise IlkitError(f"{where}: feature {name!r}: {e}") from None
 
 
 @dataclass
