@@ -99,7 +99,7 @@ def open_dataset(cfg: RecordConfig, out: str | Path, env: Any) -> Dataset:
     if cfg.record_frames:
         env.reset(seed=cfg.seed)
         frame = env.render()
-        info.features[IMAGE] = Feature("uint8", tuple(frame.shape))
+        info.features[IMAGE] = Feature("uint8", tuple(frame.shape), codec="zstd")
     exists = (out / "meta" / "info.json").is_file()
     if exists and not cfg.resume:
         raise IlkitError(f"--out {out} already holds a dataset: add --resume to append to it, or choose another --out")
