@@ -422,11 +422,11 @@ class Dataset:
         meta, name = self.episodes[index], self.episode_path(index).name
         where = f"dataset {self.root} episode {index}"
         try:
-            schema = pq.read_schema(self.episode_path(index))
-            missing = [c for c in columns or [] if c not in schema.names]
-            if missing:
-                raise IlkitError(f"{where}: column {missing[0]!r} is missing from data/{name}")
-            table = pq.read_table(self.episode_path(index), columns=columns)
+            with pq.ParquetFile(self.episode_path(index)) as f:
+                missing = [c for c in columns or [] if c not in f.schema_arrow.names]
+                if missing:
+                    raise IlkitError(f"{where}: column {missing[0]!r} is missing from data/{name}")
+                table = f.read(columns=columns)
         except (pa.ArrowInvalid, OSError) as e:
             raise IlkitError(f"{where}: cannot read data/{name} ({e})") from None
         if table.num_rows != meta.length:
