@@ -10,6 +10,7 @@ from ilkit.bench.dagger import BenchConfig
 from ilkit.bench.interfaces import InterfacesConfig
 from ilkit.bench.multimodal import MultimodalConfig
 from ilkit.bench.recorder import RecorderConfig
+from ilkit.bench.storage import StorageConfig
 from ilkit.bench.suite import SuiteConfig
 from ilkit.cli import DemoConfig
 from ilkit.config import from_dict, read_file
@@ -17,7 +18,8 @@ from ilkit.config import from_dict, read_file
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
            "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, "bench/dagger": BenchConfig,
-           "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig}
+           "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,
+           "bench/storage": StorageConfig}
 
 
 def config_class(path: Path) -> type:

@@ -200,3 +200,21 @@ def bench_multimodal(
     save(cfg, out / "bench.json")
     result = run_multimodal(out, cfg, log=lambda m: typer.echo(m, err=True))
     _out({"bench": "multimodal", "rows": result["rows"], "targets": result["targets"]}, json_out, format_report(result))
+
+
+@bench_app.command("storage", cls=LegacyCommand)
+def bench_storage(
+    codecs: Optional[str] = typer.Option(None, "--codecs", help="Comma-separated codecs (default list,list-zstd3,bytes-snappy,bytes-zstd1,zstd,png,jpeg95,mp4-crf18)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes written per codec (default 20)."),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Image columns per codec: bytes on disk, write time, frames/s loaded for training, lossy error
+    (settings: ilkit.bench.storage.StorageConfig)."""
+    from ilkit.bench.storage import StorageConfig, render_text, run_storage
+
+    cfg = resolve(StorageConfig, config, sets, {"codecs": _names(codecs, "--codecs"), "episodes": episodes, "seed": seed})
+    rows, summary = run_storage(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "storage", "rows": rows, **summary}, json_out, render_text(rows, summary))
