@@ -5,7 +5,8 @@ the block, so frames change) or drawn ones (``synthetic``, for a quick run). Eve
 ``episodes`` x ``steps`` frames, one file per episode, and is read back the way a training loader would:
 
     frames_per_s_loaded   every episode's frames decoded from disk into one uint8 array in RAM (the
-                          decoded cache a loader keeps; the page cache is warm, as after writing)
+                          decoded cache a loader keeps; the page cache is warm, as after writing, and so
+                          is the process's memory: a fresh cache's first touch costs the same for all)
     batch_fps_on_demand   frames/s put into training batches when each batch decodes its own frames
                           (per-frame codecs only: a video or a parquet column decodes whole pages)
     cached_batch_fps      (one figure, any codec) batches gathered from the decoded cache as float tensors
@@ -276,6 +277,7 @@ def measure(codec: str, frames: np.ndarray, agent: np.ndarray, cfg: StorageConfi
             nbytes = write(frames, agent, root)
             write_s.append(time.perf_counter() - start)
             files = sum(f.stat().st_size for f in root.rglob("*") if f.is_file())
+            read(root, frames.shape)  # untimed: fresh memory's first touch (page faults) lands on no codec in particular
             start = time.perf_counter()
             back = read(root, frames.shape)
             load_fps.append(n / (time.perf_counter() - start))
