@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.normalizer import Normalizer
-from ilkit.data.schema import ACTION, OBS, DatasetInfo
+from ilkit.data.schema import ACTION, OBS, DatasetInfo, is_image
 from ilkit.data.windows import Windows
 from ilkit.errors import IlkitError
 from ilkit.policies.checkpoint import read_config, save_ensemble, save_policy
@@ -179,7 +179,8 @@ def fit_policy(steps: StepArrays, info: DatasetInfo, spec: PolicySpec, config: T
         refit_observation_normalizer(policy, fit_normalizer(steps, policy.config.discrete))
     else:
         act = info.action
-        pcfg = PolicyConfig.for_data(spec, info.obs.shape, act.size, act.choices)
+        images = {name: f.shape for name, f in info.features.items() if is_image(name)}
+        pcfg = PolicyConfig.for_data(spec, info.obs.shape, act.size, act.choices, images=images)
         policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
         policy.fit_data(torch.from_numpy(steps.action))
     windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)

@@ -12,15 +12,33 @@ import numpy as np
 from ilkit.data.dataset import Dataset
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
 from ilkit.envs.registry import make_env, make_expert
+from ilkit.envs.spaces import obs_features, split_obs
 from ilkit.errors import IlkitError
 from ilkit.rollout.runner import EpisodeResult, ExpertAgent, NoisyExpertAgent, run_episodes
 
 
 def dataset_info_for(env_name: str, env: gym.Env, env_kwargs: dict[str, Any] | None = None) -> DatasetInfo:
-    """The feature schema of an env's observations and actions."""
+    """The feature schema of an env's observations and actions: a Box observation is ``observation.state``;
+    a Dict one (``state`` and camera images, ``ilkit.envs.spaces.obs_features``) is ``observation.state``
+    plus one uint8 ``observation.image[s.<camera>]`` feature (H, W, C) per camera."""
     obs_space, act_space = env.observation_space, env.action_space
+    images: dict[str, Feature] = {}
+    if isinstance(obs_space, gym.spaces.Dict):
+        try:
+            names = obs_features(obs_space)
+        except ValueError as e:
+            raise IlkitError(f"env {env_name!r}: {e}") from None
+        if "state" not in names:
+            raise IlkitError(f"env {env_name!r}: a Dict observation needs a 'state' entry (the low-dimensional part)")
+        for key, name in names.items():
+            sub = obs_space[key]
+            if key != "state":
+                if not (isinstance(sub, gym.spaces.Box) and sub.dtype == np.uint8 and len(sub.shape) == 3):
+                    raise IlkitError(f"env {env_name!r}: observation {key!r} must be a uint8 (H, W, C) image, got {sub}")
+                images[name] = Feature("uint8", sub.shape, codec="zstd")  # see ilkit bench storage
+        obs_space = obs_space["state"]
     if not isinstance(obs_space, gym.spaces.Box):
-        raise IlkitError(f"env {env_name!r}: only Box observations are supported so far, got {obs_space}")
+        raise IlkitError(f"env {env_name!r}: only Box observations (or a Dict of a Box state and images) are supported, got {obs_space}")
     if isinstance(act_space, gym.spaces.Discrete):
         action = Feature("int64", (1,), choices=int(act_space.n))
     elif isinstance(act_space, gym.spaces.Box):
@@ -29,7 +47,7 @@ def dataset_info_for(env_name: str, env: gym.Env, env_kwargs: dict[str, Any] | N
         raise IlkitError(f"env {env_name!r}: unsupported action space {act_space}")
     fps = float(env.metadata.get("render_fps") or 10)
     obs = Feature("uint8" if obs_space.dtype == np.uint8 else "float32", obs_space.shape)
-    return DatasetInfo(env_id=env_name, fps=fps, features={OBS: obs, ACTION: action}, extra={"env_kwargs": env_kwargs or {}})
+    return DatasetInfo(env_id=env_name, fps=fps, features={OBS: obs, ACTION: action, **images}, extra={"env_kwargs": env_kwargs or {}})
 
 
 def has_success_signal(result: EpisodeResult) -> bool:
@@ -67,6 +85,7 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
     probe = make_env(env_name, **env_kwargs)
     make_expert(env_name, probe, expert)  # fail early on a missing expert
     ds = Dataset.create(out, dataset_info_for(env_name, probe, env_kwargs), exist_ok=True)
+    names = obs_features(probe.observation_space)
     probe.close()
     max_attempts = max_attempts or 5 * episodes + 20
     kept = attempts = successes = 0
@@ -100,9 +119,10 @@ def collect(env_name: str, out: str | Path, episodes: int, *, seed: int = 0, exp
             tags = {"expert": getattr(experts[0], "name", expert), "return": res.total_return}
             if action_noise > 0:
                 tags["action_noise"] = action_noise
-            ds.add_episode(res.obs, labels, res.rewards, res.terminated, res.truncated, source="expert",
+            columns = split_obs(res.obs, names)
+            ds.add_episode(columns.pop(OBS), labels, res.rewards, res.terminated, res.truncated, source="expert",
                            interface=getattr(experts[0], "interface", "scripted"),
-                           success=res.success if has_success_signal(res) else None, seed=res.seed, tags=tags)
+                           success=res.success if has_success_signal(res) else None, seed=res.seed, tags=tags, extra=columns or None)
             kept += 1
 
         experts: list[Any] = []

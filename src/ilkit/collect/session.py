@@ -34,12 +34,11 @@ from ilkit.collect.devices import Device, InputState
 from ilkit.collect.keys import KeyTable
 from ilkit.collect.mappings import EnvMapping
 from ilkit.data.dataset import Dataset
+from ilkit.data.schema import IMAGE  # the camera column, when frames are recorded (``record_frames``)
 from ilkit.envs.spaces import to_env_action
 from ilkit.errors import IlkitError
 
 PHASES = ("reset", "recording", "paused", "review", "done")
-IMAGE = "observation.image"
-"""The camera column, when frames are recorded (``record_frames``)."""
 
 
 @dataclass

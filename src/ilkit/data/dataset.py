@@ -42,6 +42,7 @@ from ilkit.data.schema import (
     DatasetInfo,
     EpisodeMeta,
     Feature,
+    is_image,
 )
 from ilkit.data.jsonl import read_json_object
 from ilkit.data.lock import lock_file
@@ -77,6 +78,8 @@ class StepArrays:
     action: np.ndarray  # (N, *action_shape)
     episode: np.ndarray  # (N,) position of the step's episode in ``metas``
     metas: list[EpisodeMeta]
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    """Camera images per feature name (``schema.is_image``): (N, H, W, C) uint8, in step order."""
 
     @property
     def starts(self) -> np.ndarray:
@@ -444,11 +447,18 @@ class Dataset:
             raise IlkitError(f"{where}: {key} does not match its declared shape {feat.shape} ({e})") from None
         return _check_array(key, where, arr, feat, table.num_rows)
 
-    def load_episode(self, index: int) -> Episode:
-        """Reads and validates one committed episode."""
-        table = self._read_table(index)
+    def load_episode(self, index: int, *, images: bool = True) -> Episode:
+        """Reads and validates one committed episode (``images=False``: without its camera images)."""
+        keys = [k for k in self.info.features if images or not is_image(k)]
+        columns = None
+        if not images and len(keys) < len(self.info.features):
+            try:  # every column of the file but the images (an old file may lack reward or flag columns)
+                columns = [c for c in pq.read_schema(self.episode_path(index)).names if not is_image(c)]
+            except (pa.ArrowInvalid, OSError):
+                columns = None  # _read_table reports the unreadable file in one line
+        table = self._read_table(index, columns)
         meta = self.episodes[index]
-        arrays = {key: self._feature(index, table, key) for key in self.info.features}
+        arrays = {key: self._feature(index, table, key) for key in keys}
 
         def col(name: str, dtype: Any) -> np.ndarray:
             if name not in table.column_names:
@@ -489,8 +499,8 @@ class Dataset:
             yield self.load_episode(i)
 
     def load_steps(self, indices: Sequence[int] | None = None) -> StepArrays:
-        """Concatenates the chosen episodes (default: all) into flat per-step arrays."""
-        eps = list(self.iter_episodes(indices))
+        """Concatenates the chosen episodes (default: all) into flat per-step arrays (camera images in ``images``)."""
+        eps = [self.load_episode(i, images=False) for i in (range(len(self.episodes)) if indices is None else indices)]
         if not eps:
             raise IlkitError(f"dataset {self.root}: no episodes to load")
         return StepArrays(
@@ -498,6 +508,7 @@ class Dataset:
             action=np.concatenate([e.action for e in eps]),
             episode=np.concatenate([np.full(len(e), i, dtype=np.int64) for i, e in enumerate(eps)]),
             metas=[e.meta for e in eps],
+            images={name: self.load_column(name, [e.meta.index for e in eps]) for name in self.info.features if is_image(name)},
         )
 
     def summary(self) -> dict[str, Any]:
@@ -519,6 +530,7 @@ class Dataset:
             "interfaces": count("interface"),
             "success_rate": (sum(known) / len(known)) if known else None,
             "observation": self.info.obs.to_json(),
+            "images": {k: f.to_json() for k, f in self.info.features.items() if is_image(k)},
             "action": self.info.action.to_json(),
             "problems": list(self.problems),
         }

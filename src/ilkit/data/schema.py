@@ -23,6 +23,8 @@ FORMAT_VERSION = 1
 
 # Named keys used in datasets and batches.
 OBS = "observation.state"
+IMAGE = "observation.image"
+"""The camera image of a one-camera env; more cameras are ``observation.images.<camera>`` (LeRobot's names)."""
 ACTION = "action"
 ACTION_IS_PAD = "action_is_pad"
 REWARD = "reward"
@@ -32,6 +34,11 @@ TIMESTAMP = "timestamp"
 FRAME_INDEX = "frame_index"
 RESERVED_COLUMNS = (REWARD, TERMINATED, TRUNCATED, TIMESTAMP, FRAME_INDEX, "episode_index")
 """Columns every episode file has besides its features (never declared in meta/info.json)."""
+
+def is_image(name: str) -> bool:
+    """Whether a feature is a camera image (``observation.image`` or ``observation.images.<camera>``)."""
+    return name == IMAGE or name.startswith("observation.images.")
+
 
 SOURCES = ("expert", "human", "policy", "intervention", "logged")
 INTERFACES = ("scripted", "keyboard", "mouse", "gamepad", "kinesthetic", "puppet", "logged")

@@ -48,14 +48,18 @@ class Windows:
         self.obs = torch.from_numpy(np.ascontiguousarray(steps.obs)).float()
         act = torch.from_numpy(np.ascontiguousarray(steps.action))
         self.action = act.long() if act.dtype in (torch.int64, torch.int32) else act.float()
+        self.images = {name: torch.from_numpy(np.ascontiguousarray(arr)) for name, arr in steps.images.items()}  # uint8, as stored
 
     def __len__(self) -> int:
         return len(self.obs_index)
 
     def batch(self, idx: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Gathers windows ``idx`` (B,): obs (B, n_obs, *obs_shape), action (B, k, *act_shape), pad (B, k)."""
+        """Gathers windows ``idx`` (B,): obs (B, n_obs, *obs_shape), action (B, k, *act_shape), pad (B, k),
+        and per camera its images (B, n_obs, H, W, C) uint8 (the policy's encoder scales them)."""
+        obs_index = self.obs_index[idx]
         return {
-            OBS: self.obs[self.obs_index[idx]],
+            OBS: self.obs[obs_index],
             ACTION: self.action[self.action_index[idx]],
             ACTION_IS_PAD: self.action_is_pad[idx],
+            **{name: images[obs_index] for name, images in self.images.items()},
         }

@@ -40,6 +40,69 @@ def from_env_action(action: Any, space: gym.Space) -> np.ndarray:
     return np.asarray(action, dtype=np.float32).reshape(-1)
 
 
+# ---- observations: one array, or a dict of a low-dimensional state and camera images ------------------
+Obs = Any
+"""One observation (or a batch of them): an array, or a dict ``{"state": ..., "image": ..., "image.<cam>": ...}``."""
+
+
+def obs_features(space: gym.Space) -> dict[str, str]:
+    """Env observation key -> dataset feature name. A Box observation is one key, ``""`` ->
+    ``observation.state``; a Dict one maps ``state`` -> ``observation.state``, ``image`` ->
+    ``observation.image`` and ``image.<cam>`` -> ``observation.images.<cam>`` (LeRobot's names)."""
+    from ilkit.data.schema import OBS
+
+    if not isinstance(space, gym.spaces.Dict):
+        return {"": OBS}
+    return {key: feature_name(key) for key in space.spaces}
+
+
+def feature_name(key: str) -> str:
+    """A Dict observation's key -> its dataset feature name (``state`` -> ``observation.state``, ``image`` ->
+    ``observation.image``, ``image.<cam>`` -> ``observation.images.<cam>``); ValueError for any other key."""
+    from ilkit.data.schema import IMAGE, OBS
+
+    if key == "state":
+        return OBS
+    if key == "image":
+        return IMAGE
+    if key.startswith("image.") and len(key) > len("image."):
+        return "observation.images." + key[len("image."):]
+    raise ValueError(f"observation key {key!r}: a Dict observation holds 'state', 'image' and 'image.<camera>'")
+
+
+def split_obs(obs: Obs, names: dict[str, str]) -> dict[str, np.ndarray]:
+    """An observation (or a batch, or a stacked episode) keyed by dataset feature name (``obs_features``)."""
+    if "" in names:
+        return {names[""]: np.asarray(obs)}
+    return {names[k]: np.asarray(obs[k]) for k in names}
+
+
+def stack_obs(items: list[Obs]) -> Obs:
+    """Stacks observations along a new first axis (per key for dict observations)."""
+    if items and isinstance(items[0], dict):
+        return {k: np.stack([o[k] for o in items]) for k in items[0]}
+    return np.stack(items)
+
+
+def obs_at(batch: Obs, i: int) -> Obs:
+    """Row ``i`` of a stacked batch (per key for dict observations)."""
+    if isinstance(batch, dict):
+        return {k: v[i] for k, v in batch.items()}
+    return batch[i]
+
+
+def zeros_like_obs(obs: Obs) -> Obs:
+    if isinstance(obs, dict):
+        return {k: np.zeros_like(v) for k, v in obs.items()}
+    return np.zeros_like(obs)
+
+
+def copy_obs(obs: Obs) -> Obs:
+    if isinstance(obs, dict):
+        return {k: np.array(v, copy=True) for k, v in obs.items()}
+    return np.array(obs, copy=True)
+
+
 def check_obs_type(obs: str, choices: tuple[str, ...] = OBS_TYPES) -> str:
     """``obs`` if it is one of ``choices``, else a ValueError naming them (``make_env`` makes it one line)."""
     if obs not in choices:

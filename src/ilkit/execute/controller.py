@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from typing import Any
 
 import numpy as np
 import torch
 
+from ilkit.data.schema import OBS
+from ilkit.envs.spaces import feature_name
 from ilkit.errors import IlkitError
 from ilkit.execute.executors import Executor, make_executor
 
@@ -26,12 +29,34 @@ class Controller:
         self.execute = execute or cfg.execute
         self.num_envs = num_envs
         self.executors: list[Executor] = [make_executor(self.execute, cfg.chunk, cfg.discrete) for _ in range(num_envs)]
-        self.histories: list[deque[np.ndarray]] = [deque(maxlen=cfg.n_obs) for _ in range(num_envs)]
+        self.histories: list[deque[dict[str, np.ndarray]]] = [deque(maxlen=cfg.n_obs) for _ in range(num_envs)]
         self.generator = torch.Generator().manual_seed(seed) if seed is not None else None
         self.queries = np.zeros(num_envs, dtype=np.int64)  # policy queries since each env's reset
         self.query_seconds = 0.0  # wall time spent inside the policy, all envs
         self.query_calls = 0  # batched policy calls
         self.total_queries = 0  # per-env queries, all envs and episodes
+
+    def _features(self, obs: Any) -> dict[str, np.ndarray]:
+        """The batch keyed by feature name, each checked against the policy's shapes (one-line errors)."""
+        cfg = self.policy.config
+        if isinstance(obs, dict):
+            try:
+                named = {feature_name(k): np.asarray(v) for k, v in obs.items()}
+            except ValueError as e:
+                raise IlkitError(f"controller: {e}") from None
+        else:
+            named = {OBS: np.asarray(obs)}
+        images = getattr(cfg, "images", None) or {}
+        want = {OBS: tuple(cfg.obs_shape), **{k: tuple(v) for k, v in images.items()}}
+        if set(named) != set(want):
+            raise IlkitError(f"controller: the policy reads {', '.join(want)}, the observations hold {', '.join(named)}")
+        for k, shape in want.items():
+            a = named[k]
+            if a.ndim < 1 or a.shape[1:] != shape or len(a) > self.num_envs:
+                what = "observations" if k == OBS and not images else k
+                raise IlkitError(f"controller expected {what} of shape (<= {self.num_envs}, {', '.join(map(str, shape))}) "
+                                 f"(num_envs, *obs_shape), got {a.shape}")
+        return named
 
     def reset(self, envs: list[int] | None = None) -> None:
         """Clears executor state and history for the given envs (default: all)."""
@@ -40,25 +65,26 @@ class Controller:
             self.histories[i].clear()
             self.queries[i] = 0
 
-    def act(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
-        """obs (B, *obs_shape) for all envs -> actions (B, Da); rows not ``active`` are ignored (zeros)."""
+    def act(self, obs: Any, active: np.ndarray | None = None) -> np.ndarray:
+        """obs (B, *obs_shape) for all envs (or an env's dict observation batched per key: ``state`` (B, d),
+        ``image[.<cam>]`` (B, H, W, C)) -> actions (B, Da); rows not ``active`` are ignored (zeros)."""
         cfg = self.policy.config
-        obs = np.asarray(obs)
-        if obs.ndim < 1 or obs.shape[1:] != tuple(cfg.obs_shape) or len(obs) > self.num_envs:
-            raise IlkitError(f"controller expected observations of shape (<= {self.num_envs}, "
-                             f"{', '.join(map(str, cfg.obs_shape))}) (num_envs, *obs_shape), got {obs.shape}")
-        B = len(obs)
+        obs = self._features(obs)
+        B = len(obs[OBS])
         active = np.ones(B, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         for i in np.flatnonzero(active):
             hist = self.histories[i]
-            o = np.array(obs[i], copy=True)  # a copy: envs may reuse their observation buffer
+            o = {k: np.array(v[i], copy=True) for k, v in obs.items()}  # a copy: envs may reuse their observation buffer
             if not hist:
                 hist.extend([o] * hist.maxlen)  # first step: pad by repeating it, as training windows do
             else:
                 hist.append(o)
         ask = [i for i in np.flatnonzero(active) if self.executors[i].needs_query()]
         if ask:
-            batch = torch.from_numpy(np.stack([np.stack(self.histories[i]) for i in ask])).float()  # (b, n_obs, *obs)
+            stacked = {k: np.stack([np.stack([o[k] for o in self.histories[i]]) for i in ask]) for k in obs}  # (b, n_obs, ...)
+            batch: Any = torch.from_numpy(stacked[OBS]).float()
+            if len(stacked) > 1:
+                batch = {OBS: batch, **{k: torch.from_numpy(v) for k, v in stacked.items() if k != OBS}}  # images stay uint8
             start = time.perf_counter()
             chunks = self.policy.predict_action_chunk(batch, generator=self.generator).cpu().numpy()  # (b, k, Da)
             self.query_seconds += time.perf_counter() - start

@@ -45,3 +45,30 @@ class MLPBackbone(nn.Module):
         for block in self.blocks:
             x = block(x)
         return self.norm(x)
+
+
+class VisionBackbone(nn.Module):
+    """Camera images and a low-dimensional state (each with an ``n_obs`` history) -> features (B, hidden).
+
+    One image encoder per camera (``ilkit.policies.encoders.MultiCameraEncoder``: ``kind``, ``feature_dim``
+    features a frame, random crops in training) joined with the normalized state and projected to
+    ``hidden``, then ``depth`` residual MLP blocks as in ``MLPBackbone``. ``forward`` takes
+    ``{"state": (B, n_obs, d), <camera>: (B, n_obs, H, W, C) uint8}``."""
+
+    def __init__(self, cameras: dict[str, tuple[int, ...]], state_dim: int, n_obs: int, hidden: int = 256, depth: int = 3,
+                 dropout: float = 0.0, kind: str = "conv", feature_dim: int = 64, crop: tuple[int, int] | None = None) -> None:
+        super().__init__()
+        from ilkit.policies.encoders import MultiCameraEncoder
+
+        self.out_dim = hidden
+        self.cameras = list(cameras)
+        self.encoder = MultiCameraEncoder({k: tuple(v) for k, v in cameras.items()}, state_dim if state_dim > 0 else None, hidden,
+                                          kind=kind, n_obs=n_obs, feature_dim=feature_dim, crop=tuple(crop) if crop else None)
+        self.blocks = nn.ModuleList(ResidualBlock(hidden, dropout=dropout) for _ in range(depth))
+        self.norm = nn.LayerNorm(hidden)
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        x = self.encoder({k: obs[k] for k in self.cameras}, obs.get("state"))
+        for block in self.blocks:
+            x = block(x)
+        return self.norm(x)

@@ -19,7 +19,7 @@ import torch
 
 from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
 from ilkit.errors import IlkitError
-from ilkit.envs.spaces import to_env_action
+from ilkit.envs.spaces import copy_obs, obs_features, split_obs, stack_obs, to_env_action
 from ilkit.policies.checkpoint import check_env_compatible
 
 
@@ -27,17 +27,27 @@ def _fail(what: str) -> None:
     raise IlkitError(f"check_policy: {what}")
 
 
-def _observations(env: gym.Env, n: int, seed: int) -> np.ndarray:
-    """n distinct observations (n, *obs_shape): a reset, then random actions (re-resetting if it ends)."""
+def _observations(env: gym.Env, n: int, seed: int) -> list[Any]:
+    """n distinct observations (arrays, or an env's dicts of state and images): a reset, then random
+    actions (re-resetting if it ends)."""
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
-    out = [np.array(obs, copy=True)]
+    out = [copy_obs(obs)]
     while len(out) < n:
         obs, _, term, trunc, _ = env.step(env.action_space.sample())
         if term or trunc:
             obs, _ = env.reset(seed=seed + len(out))
-        out.append(np.array(obs, copy=True))
-    return np.stack(out)
+        out.append(copy_obs(obs))
+    return out
+
+
+def _history(obs: list[Any], batch: int, n_obs: int, names: dict[str, str]) -> Any:
+    """(B, n_obs, ...) windows of consecutive observations: a tensor, or a dict of feature name -> tensor."""
+    rows = [stack_obs(obs[i: i + n_obs]) for i in range(batch)]
+    stacked = {name: np.stack([split_obs(r, names)[name] for r in rows]) for name in names.values()}
+    if len(stacked) == 1:
+        return torch.from_numpy(stacked[OBS]).float()
+    return {name: torch.from_numpy(v).float() if name == OBS else torch.from_numpy(v) for name, v in stacked.items()}
 
 
 def _check_chunk(name: str, out: Any, shape: tuple[int, ...], discrete: bool, choices: int | None) -> None:
@@ -83,7 +93,7 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
     passed.append("env compatible")
 
     obs = _observations(env, batch + max(n_obs, 2 * k + 2) + 1, seed)
-    hist = torch.from_numpy(np.stack([obs[i: i + n_obs] for i in range(batch)])).float()  # (B, n_obs, *obs)
+    hist = _history(obs, batch, n_obs, obs_features(env.observation_space))  # (B, n_obs, ...), per feature for dicts
     gen = torch.Generator().manual_seed(seed)
     _check_chunk("predict_action_chunk", policy.predict_action_chunk(hist, generator=gen), (batch, k, da), discrete, cfg.action_choices)
     passed.append("predict_action_chunk (B, k, Da)")
@@ -92,7 +102,8 @@ def check_policy(policy: Any, env: gym.Env, *, batch: int = 3, samples: int = 2,
 
     chunk = policy.predict_action_chunk(hist, generator=gen)
     with torch.no_grad():
-        loss, metrics = policy.compute_loss({OBS: hist, ACTION: chunk, ACTION_IS_PAD: torch.zeros(batch, k, dtype=torch.bool)})
+        obs_part = hist if isinstance(hist, dict) else {OBS: hist}
+        loss, metrics = policy.compute_loss({**obs_part, ACTION: chunk, ACTION_IS_PAD: torch.zeros(batch, k, dtype=torch.bool)})
     if not (isinstance(loss, torch.Tensor) and loss.dim() == 0 and torch.isfinite(loss)):
         _fail(f"compute_loss returned {loss!r}; expected a finite scalar tensor")
     if not isinstance(metrics, dict) or not all(isinstance(v, (int, float)) for v in metrics.values()):

@@ -112,9 +112,22 @@ def load_policy(run_dir: str | Path) -> Policy | Ensemble:
 def check_env_compatible(policy: Policy, env: gym.Env, where: str) -> None:
     """One-line error when the checkpoint's observation/action schema does not match the env."""
     cfg = policy.config
-    obs_shape = tuple(env.observation_space.shape or ())
-    if obs_shape != cfg.obs_shape:
-        raise IlkitError(f"{where}: policy expects observations of shape {cfg.obs_shape} but the env gives {obs_shape}")
+    space = env.observation_space
+    if isinstance(space, gym.spaces.Dict):
+        from ilkit.envs.spaces import obs_features
+
+        try:
+            names = obs_features(space)
+        except ValueError as e:
+            raise IlkitError(f"{where}: {e}") from None
+        have = {names[k]: tuple(space[k].shape) for k in names}
+    else:
+        have = {OBS: tuple(space.shape or ())}
+    want = {OBS: tuple(cfg.obs_shape), **{k: tuple(v) for k, v in cfg.images.items()}}
+    if have != want:
+        if set(have) == {OBS} == set(want):
+            raise IlkitError(f"{where}: policy expects observations of shape {cfg.obs_shape} but the env gives {have[OBS]}")
+        raise IlkitError(f"{where}: policy expects observations {want} but the env gives {have}")
     space = env.action_space
     if isinstance(space, gym.spaces.Discrete):
         if cfg.action_choices != int(space.n):

@@ -32,8 +32,21 @@ class PolicySpec:
     """Default executor for ``select_action`` (``ilkit eval --execute`` overrides it)."""
     head_kwargs: dict[str, Any] = field(default_factory=dict)
     """Head-specific options, e.g. ``{"components": 5}`` for mdn; see each head's docstring."""
+    encoder: str = "conv"
+    """Image encoder, one per camera, where the observation has images: ``conv`` (spatial softmax) or
+    ``resnet18`` (GroupNorm); see ``ilkit.policies.encoders``."""
+    image_features: int = 64
+    """Features each camera's encoder gives per frame."""
+    crop: list[int] | None = None
+    """Random-crop augmentation in training, (h, w) pixels (a centre crop in evaluation); None: no crop."""
 
     def __post_init__(self) -> None:
+        if self.crop is not None:
+            if len(self.crop) != 2 or min(int(c) for c in self.crop) < 1:
+                raise IlkitError(f"policy.crop must be [h, w] in pixels, got {self.crop}")
+            self.crop = [int(c) for c in self.crop]
+        if self.image_features < 1:
+            raise IlkitError(f"policy.image_features must be >= 1, got {self.image_features}")
         if self.chunk < 1:
             raise IlkitError(f"policy.chunk must be >= 1, got {self.chunk}")
         if self.n_obs < 1:
@@ -55,10 +68,13 @@ class PolicyConfig(PolicySpec):
     """Action size per step (1 for discrete actions)."""
     action_choices: int | None = None
     """Number of discrete choices, or None for continuous actions."""
+    images: dict[str, list[int]] = field(default_factory=dict)
+    """Camera feature name -> image shape (H, W, C) of the observation's images (empty: a state-only policy)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.obs_shape = tuple(int(s) for s in self.obs_shape)
+        self.images = {str(k): [int(s) for s in v] for k, v in self.images.items()}
         if self.obs_dims is not None:
             self.obs_dims = [int(i) for i in self.obs_dims]
             if len(self.obs_shape) != 1:
@@ -69,9 +85,11 @@ class PolicyConfig(PolicySpec):
                                  f"(the observation has {self.obs_shape[0]} dimensions)")
 
     @classmethod
-    def for_data(cls, spec: PolicySpec, obs_shape: tuple[int, ...], action_dim: int, action_choices: int | None) -> "PolicyConfig":
-        """``spec`` completed with the data's shapes."""
-        return cls(**asdict(spec), obs_shape=obs_shape, action_dim=action_dim, action_choices=action_choices)
+    def for_data(cls, spec: PolicySpec, obs_shape: tuple[int, ...], action_dim: int, action_choices: int | None,
+                 images: dict[str, tuple[int, ...]] | None = None) -> "PolicyConfig":
+        """``spec`` completed with the data's shapes (``images``: camera feature -> (H, W, C))."""
+        return cls(**asdict(spec), obs_shape=obs_shape, action_dim=action_dim, action_choices=action_choices,
+                   images={k: list(v) for k, v in (images or {}).items()})
 
     @property
     def spec(self) -> PolicySpec:

@@ -21,7 +21,10 @@ from torch import nn
 from ilkit.data.normalizer import Normalizer
 from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
 from ilkit.errors import IlkitError
-from ilkit.policies.backbones import MLPBackbone
+
+Obs = Any
+"""An observation batch: a tensor (B, n_obs, *obs_shape), or a dict of ``observation.state`` and camera images."""
+from ilkit.policies.backbones import MLPBackbone, VisionBackbone
 from ilkit.policies.config import PolicyConfig
 from ilkit.policies.heads.base import Head
 
@@ -32,8 +35,9 @@ class ActsThroughController:
     config: PolicyConfig
     _controller: Any
 
-    def select_action(self, obs: np.ndarray) -> np.ndarray:
-        """One observation (*obs_shape) in, one action (Da,) out, through the executor ``config.execute``.
+    def select_action(self, obs: Any) -> np.ndarray:
+        """One observation (*obs_shape, or an env's dict of state and images) in, one action (Da,) out,
+        through the executor ``config.execute``.
 
         Chunks never reach the env except through an executor, so ensembling cannot be skipped by
         accident: a temporal-ensembling checkpoint ensembles here exactly as in ``ilkit eval``. Changing
@@ -43,7 +47,9 @@ class ActsThroughController:
 
         if self._controller is None or self._controller.execute != self.config.execute:
             self._controller = Controller(self, num_envs=1, execute=self.config.execute)
-        return self._controller.act(np.asarray(obs)[None])[0]
+        from ilkit.envs.spaces import stack_obs
+
+        return self._controller.act(stack_obs([obs if isinstance(obs, dict) else np.asarray(obs)]))[0]
 
     def reset(self) -> None:
         """Clears the executor queue and observation history of ``select_action`` (call between episodes)."""
@@ -61,13 +67,18 @@ class Policy(ActsThroughController, nn.Module):
 
     # ---- training -----------------------------------------------------------------------------------
     def compute_loss(self, batch: dict[str, torch.Tensor], obs_noise: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
-        """batch: obs (B, n_obs, *obs_shape), action (B, k, Da), action_is_pad (B, k); all raw.
+        """batch: obs (B, n_obs, *obs_shape), action (B, k, Da), action_is_pad (B, k), and per camera of
+        ``config.images`` its images (B, n_obs, H, W, C) uint8; all raw.
 
-        ``obs_noise`` > 0 adds Gaussian noise of that std to the *normalized* observations (a training
+        ``obs_noise`` > 0 adds Gaussian noise of that std to the *normalized* state (a training
         augmentation, so one number means the same for every dimension whatever its units)."""
-        z = self.read(batch[OBS])
+        obs = {OBS: batch[OBS], **{k: batch[k] for k in self.config.images}} if self.config.images else batch[OBS]
+        z = self.read(obs)
         if obs_noise > 0:
-            z = z + obs_noise * torch.randn_like(z)
+            if isinstance(z, dict):
+                z = {**z, "state": z["state"] + obs_noise * torch.randn_like(z["state"])}
+            else:
+                z = z + obs_noise * torch.randn_like(z)
         features = self.backbone(z)
         actions = batch[ACTION]
         if not self.config.discrete:
@@ -80,26 +91,38 @@ class Policy(ActsThroughController, nn.Module):
             actions = self.normalizer.normalize(ACTION, actions.float())
         self.head.fit_data(actions)
 
-    def read(self, obs: torch.Tensor) -> torch.Tensor:
-        """Raw observation history (B, n_obs, *obs_shape) -> the normalized numbers the backbone reads."""
+    def read(self, obs: Obs) -> Any:
+        """Raw observation history -> what the backbone reads: the normalized state (B, n_obs, d); with
+        images, ``{"state": that, <camera>: (B, n_obs, H, W, C) uint8 as given}`` (images are scaled by
+        their encoder, never by the normalizer)."""
+        if isinstance(obs, dict):
+            missing = [k for k in (OBS, *self.config.images) if k not in obs]
+            if missing:
+                raise IlkitError(f"policy expects observations with {', '.join([OBS, *self.config.images])}; missing {', '.join(missing)}")
+            return {"state": self._state(obs[OBS]), **{k: obs[k] for k in self.config.images}}
+        if self.config.images:
+            raise IlkitError(f"policy reads camera images ({', '.join(self.config.images)}); give it a dict observation")
+        return self._state(obs)
+
+    def _state(self, obs: torch.Tensor) -> torch.Tensor:
         z = self.normalizer.normalize(OBS, obs.float())
         if self.config.obs_dims is not None:
             z = z[..., self.config.obs_dims]
         return z
 
-    def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        """Raw observation history (B, n_obs, *obs_shape) -> features (B, F)."""
+    def encode(self, obs: Obs) -> torch.Tensor:
+        """Raw observation history (B, n_obs, *obs_shape), or the dict of state and images -> features (B, F)."""
         return self.backbone(self.read(obs))
 
     # ---- inference ----------------------------------------------------------------------------------
     @torch.no_grad()
-    def predict_action_chunk(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Raw obs history (B, n_obs, *obs_shape) -> raw action chunk (B, k, Da)."""
+    def predict_action_chunk(self, obs: Obs, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Raw obs history (B, n_obs, *obs_shape) (or the dict of state and images) -> raw action chunk (B, k, Da)."""
         return self._decode(self.head.predict(self.encode(obs), generator))
 
     @torch.no_grad()
-    def sample(self, obs: torch.Tensor, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Raw obs history (B, n_obs, *obs_shape) -> n raw chunks per row (B, n, k, Da)."""
+    def sample(self, obs: Obs, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Raw obs history (B, n_obs, *obs_shape) (or the dict of state and images) -> n raw chunks per row (B, n, k, Da)."""
         return self._decode(self.head.sample(self.encode(obs), n, generator))
 
     def set_inference(self, *, deterministic: bool | None = None, steps: int | None = None,
@@ -129,7 +152,12 @@ def build_policy(config: PolicyConfig, normalizer: Normalizer) -> Policy:
         need = "discrete" if head_cls.discrete else "continuous"
         have = "discrete" if config.discrete else "continuous"
         raise IlkitError(f"policy {config.head!r} needs {need} actions but the data has {have} actions")
-    backbone = MLPBackbone(config.n_obs * config.obs_size, config.hidden, config.depth, config.dropout)
+    if config.images:
+        backbone: nn.Module = VisionBackbone(config.images, config.obs_size, config.n_obs, config.hidden, config.depth, config.dropout,
+                                             kind=config.encoder, feature_dim=config.image_features,
+                                             crop=tuple(config.crop) if config.crop else None)
+    else:
+        backbone = MLPBackbone(config.n_obs * config.obs_size, config.hidden, config.depth, config.dropout)
     try:
         head = head_cls(backbone.out_dim, config.action_dim, config.chunk, config.action_choices, **config.head_kwargs)
     except TypeError as e:

@@ -15,7 +15,7 @@ from typing import Any, Callable, Protocol, Sequence
 import gymnasium as gym
 import numpy as np
 
-from ilkit.envs.spaces import from_env_action, to_env_action  # noqa: F401  (re-exported)
+from ilkit.envs.spaces import from_env_action, obs_at, stack_obs, to_env_action, zeros_like_obs  # noqa: F401  (re-exported)
 from ilkit.execute.controller import Controller
 
 
@@ -49,7 +49,7 @@ class ExpertAgent:
         self.experts[slot].reset(seed=seed)
 
     def act(self, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
-        rows = [from_env_action(self.experts[i].act(obs[i]), self.space) if active[i] else None for i in range(len(obs))]
+        rows = [from_env_action(self.experts[i].act(obs_at(obs, i)), self.space) if active[i] else None for i in range(len(active))]
         proto = next(r for r in rows if r is not None)
         return np.stack([r if r is not None else np.zeros_like(proto) for r in rows])
 
@@ -95,7 +95,8 @@ class EpisodeResult:
 
     index: int
     seed: int
-    obs: np.ndarray
+    obs: Any
+    """(T, *obs_shape), or for dict observations a dict of (T, ...) arrays."""
     actions: np.ndarray
     rewards: np.ndarray
     terminated: np.ndarray
@@ -151,17 +152,17 @@ class EpisodeBuffer:
         if not (self.terminated[-1] or self.truncated[-1]):
             return None
         return EpisodeResult(
-            index=self.index, seed=self.seed, obs=np.stack(self.obs), actions=np.stack(self.actions),
+            index=self.index, seed=self.seed, obs=stack_obs(self.obs), actions=np.stack(self.actions),
             rewards=np.asarray(self.rewards, np.float32), terminated=np.asarray(self.terminated),
             truncated=np.asarray(self.truncated), info=dict(info),
             extras={k: np.stack(v) for k, v in self.extras.items()}, frames=self.frames,
         )
 
 
-def stack_active(obs: Sequence[Any], active: np.ndarray) -> np.ndarray:
-    """The (B, *obs_shape) batch an agent sees: idle slots get zeros of the right shape."""
+def stack_active(obs: Sequence[Any], active: np.ndarray) -> Any:
+    """The (B, *obs_shape) batch an agent sees (per key for dict observations): idle slots get zeros."""
     proto = next(o for o, a in zip(obs, active) if a)
-    return np.stack([o if a else np.zeros_like(proto) for o, a in zip(obs, active)])
+    return stack_obs([o if a else zeros_like_obs(proto) for o, a in zip(obs, active)])
 
 
 def run_episodes(

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 import gymnasium as gym
 import numpy as np
 
+from ilkit.envs.spaces import obs_at
+
 if TYPE_CHECKING:
     from ilkit.rollout.runner import Agent, EpisodeResult
 
@@ -136,7 +138,7 @@ def run_episodes_parallel(
             return
         batch_obs, infos = vec.reset(seed=slot_seeds, options={"reset_mask": reset_mask})
         for slot in np.flatnonzero(reset_mask):
-            obs[slot] = batch_obs[slot]
+            obs[slot] = obs_at(batch_obs, slot)
             info = _unbatch(infos, slot)
             buffers[slot] = EpisodeBuffer(slot_episode[slot], int(seeds[slot_episode[slot]]), info.get(FRAME))
 
@@ -160,7 +162,7 @@ def run_episodes_parallel(
                 buf.add(obs[slot], actions[slot], float(rewards[slot]), term, trunc, extras, slot)
                 if FRAME in info:
                     buf.frames.append(info.pop(FRAME))
-                obs[slot] = next_obs[slot]
+                obs[slot] = obs_at(next_obs, slot)
                 res = buf.finish(info, max_steps)
                 if res is not None:
                     results[res.index] = res

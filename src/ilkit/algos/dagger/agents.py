@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from ilkit.algos.dagger.gates import Gate
+from ilkit.envs.spaces import obs_at
 from ilkit.rollout.runner import ExpertAgent, PolicyAgent
 
 
@@ -51,7 +52,7 @@ class MixtureAgent(_Both):
 
     def act(self, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
         la, ea = self._both(obs, active)
-        coin = np.array([self.rngs[i].uniform() < self.beta if active[i] else False for i in range(len(obs))])
+        coin = np.array([self.rngs[i].uniform() < self.beta if active[i] else False for i in range(len(active))])
         return self._publish(la, ea, coin)
 
 
@@ -69,5 +70,5 @@ class GatedAgent(_Both):
 
     def act(self, obs: np.ndarray, active: np.ndarray) -> np.ndarray:
         la, ea = self._both(obs, active)
-        take = np.array([bool(self.gates[i].update(obs[i], la[i], ea[i])) if active[i] else False for i in range(len(obs))])
+        take = np.array([bool(self.gates[i].update(obs_at(obs, i), la[i], ea[i])) if active[i] else False for i in range(len(active))])
         return self._publish(la, ea, take)

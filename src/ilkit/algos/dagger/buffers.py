@@ -16,6 +16,7 @@ import numpy as np
 from ilkit.algos.dagger.gates import action_deviations
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, Feature
+from ilkit.errors import IlkitError
 from ilkit.rollout.runner import EpisodeResult
 
 
@@ -95,6 +96,10 @@ def record_rollout(res: EpisodeResult, corr: Dataset, roll: Dataset, *, round_in
 def concat_steps(parts: list[StepArrays]) -> StepArrays:
     """Concatenates step arrays of several datasets (episode indices shifted, metas appended)."""
     offsets = np.cumsum([0] + [len(p.metas) for p in parts])[:-1]
+    names = set(parts[0].images)
+    if any(set(p.images) != names for p in parts):
+        raise IlkitError("the datasets to train on have different camera images: " + " vs ".join(str(sorted(p.images)) for p in parts))
     return StepArrays(obs=np.concatenate([p.obs for p in parts]), action=np.concatenate([p.action for p in parts]),
                       episode=np.concatenate([p.episode + o for p, o in zip(parts, offsets)]),
-                      metas=[m for p in parts for m in p.metas])
+                      metas=[m for p in parts for m in p.metas],
+                      images={n: np.concatenate([p.images[n] for p in parts]) for n in sorted(names)})
