@@ -10,6 +10,8 @@ import textwrap
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+if not os.environ.get("DISPLAY"):  # MuJoCo picks its GL backend when first imported (a test's importorskip("metaworld"))
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 

@@ -171,8 +171,13 @@ def test_pusht_pixels_keep_the_state_envs_dynamics_and_render():
         np.testing.assert_array_equal(p[STATE], s[:2])
     np.testing.assert_array_equal(pix.render(), state.render())
     assert make_env("pusht", obs="pixels").render() is None, "no render_mode, no frame"
-    with pytest.raises(IlkitError, match="no scripted expert"):
-        make_expert("pusht", pix)
+    expert = make_expert("pusht", pix)  # the push planner reads the state of the env it is bound to
+    expert.reset(seed=3)
+    pix_obs, _ = pix.reset(seed=3)
+    state_obs, _ = state.reset(seed=3)
+    twin = make_expert("pusht", state)
+    twin.reset(seed=3)
+    np.testing.assert_array_equal(expert.act(pix_obs), twin.act(state_obs))
 
 
 def test_metaworld_render_is_unchanged_beside_the_pixel_camera():

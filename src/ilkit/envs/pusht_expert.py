@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from ilkit.envs.experts import expert_state
+
 GOAL = np.array([256.0, 256.0, np.pi / 4])
 """gym-pusht's goal pose of the block (``PushTEnv.goal_pose``): x, y, angle."""
 AGENT_RADIUS = 15.0
@@ -138,7 +140,7 @@ class PushTExpert:
     def __init__(self, env: Any, step_cost: float = 0.4, finalists: int = 6, max_push_steps: int = 10) -> None:
         """``step_cost``: pose error (px) a push must remove per step it takes to be worth those steps;
         ``finalists``: pushes simulated again with their trip; ``max_push_steps``: steps a push may last."""
-        self._base = env.unwrapped
+        self._env, self._base = env, env.unwrapped
         self.step_cost = step_cost
         self.finalists = finalists
         self.max_push_steps = max_push_steps
@@ -164,8 +166,9 @@ class PushTExpert:
         return ((obs[0], obs[1]), (0.0, 0.0), (obs[2], obs[3]), float(obs[4]), (0.0, 0.0), 0.0)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The next target position (2,) float32 in [0, 512], from the plan or a new one."""
-        state = self._current_state(obs)
+        """The next target position (2,) float32 in [0, 512], from the plan or a new one (a pixel observation:
+        from the state of the env the expert is bound to, ``ilkit.envs.experts.expert_state``)."""
+        state = self._current_state(expert_state(self._env, obs))
         if not self._plan or _drift(self._expected, state) > DRIFT:
             self._plan = self._replan(state)
             self.plans += 1
