@@ -34,7 +34,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ilkit.data.dataset import Dataset, _fsync_dir, edit_backup_path, open_locked_log, write_episode_table
+from ilkit.data.columns import write_episode_table
+from ilkit.data.dataset import Dataset, _fsync_dir, edit_backup_path, open_locked_log
 from ilkit.errors import IlkitError
 
 log = logging.getLogger("ilkit")
