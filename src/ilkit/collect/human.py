@@ -31,7 +31,8 @@ import numpy as np
 
 from ilkit.collect.devices import DEVICES, Device, InputState
 from ilkit.collect.keys import INTERVENE_KEYS, KeyTable, key_table
-from ilkit.collect.mappings import EnvMapping, mapping_for
+from ilkit.collect.mapping import EnvMapping
+from ilkit.collect.mappings import mapping_for
 from ilkit.errors import IlkitError
 
 GATE_MODES = ("hold", "toggle")

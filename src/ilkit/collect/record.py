@@ -14,7 +14,8 @@ from typing import Any
 
 from ilkit.collect.human import default_fps
 from ilkit.collect.keys import KeyTable, key_table
-from ilkit.collect.mappings import EnvMapping, mapping_for
+from ilkit.collect.mapping import EnvMapping
+from ilkit.collect.mappings import mapping_for
 from ilkit.collect.recorder import dataset_info_for
 from ilkit.collect.session import IMAGE, RecordSession, View
 from ilkit.data.dataset import Dataset

@@ -32,7 +32,7 @@ import numpy as np
 
 from ilkit.collect.devices import Device, InputState
 from ilkit.collect.keys import KeyTable
-from ilkit.collect.mappings import EnvMapping
+from ilkit.collect.mapping import EnvMapping
 from ilkit.data.dataset import Dataset
 from ilkit.data.schema import IMAGE  # the camera column, when frames are recorded (``record_frames``)
 from ilkit.envs.spaces import to_env_action
