@@ -262,7 +262,7 @@ def eval_cmd(
         save_fork_rollouts({report.agent: results}, plot)
     row = report.to_json()
     cols = ["env", "agent", "episodes", "success_rate", "mean_return", "mean_length"]
-    cols += [c for c in ("collision_rate", "left_fraction", "right_fraction", "execute", "queries_per_episode", "ms_per_step") if row.get(c) is not None]
+    cols += [c for c in ("collision_rate", "final_coverage", "left_fraction", "right_fraction", "execute", "queries_per_episode", "ms_per_step") if row.get(c) is not None]
     _out(row, json_out, table([row], cols) + failed_line(report.failed_seeds, report.episodes))
 
 

@@ -218,3 +218,24 @@ def bench_storage(
     cfg = resolve(StorageConfig, config, sets, {"codecs": _names(codecs, "--codecs"), "episodes": episodes, "seed": seed})
     rows, summary = run_storage(cfg, log=lambda s: typer.echo(s, err=True))
     _out({"bench": "storage", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
+@bench_app.command("visuomotor", cls=LegacyCommand)
+def bench_visuomotor(
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads trained in every condition (default mse,flow)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per row (default 50)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demos, runs and results.json; a rerun keeps finished rows (default runs/bench-visuomotor)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Heads x observation conditions (state, pixels, a person in view) on one env, from the same demos
+    (settings: ilkit.bench.visuomotor.VisuomotorConfig; configs/bench/pusht.yaml, fork-pixels.yaml, person-in-view.yaml)."""
+    from ilkit.bench.visuomotor import VisuomotorConfig, render_text, run_visuomotor
+    from ilkit.config import save
+
+    cfg = resolve(VisuomotorConfig, config, sets, {"heads": _names(heads, "--heads"), "episodes": episodes,
+                                                   "out": str(out) if out else None})
+    save(cfg, Path(cfg.out) / "bench.json")
+    rows = run_visuomotor(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "visuomotor", "rows": rows}, json_out, render_text(rows, cfg))

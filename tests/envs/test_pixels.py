@@ -207,3 +207,33 @@ def test_space_helpers_name_the_cameras():
     assert not is_pixel_space(box) and image_keys(box) == []
     assert not is_pixel_space(gym.spaces.Dict({STATE: box, IMAGE: gym.spaces.Box(0, 1, (8, 8, 3))})), "float image"
     assert not is_pixel_space(gym.spaces.Dict({IMAGE: cam})), "no state"
+
+
+@pytest.mark.parametrize("name, package", [("fork", None), ("pusht", "gym_pusht")])
+def test_person_in_view_covers_the_agent_and_mask_hides_it_alike(name, package):
+    """person=hand draws skin over the agent's pixel; person=mask paints the same region black whether the
+    hand is there or not, so masked demos and masked evaluation see the same pictures."""
+    from ilkit.envs.render import MASK, SKIN
+
+    views = {p: pixel_env(name, {}, package, person=p).reset(seed=3)[0][IMAGE] for p in ("none", "hand", "mask")}
+    env = pixel_env(name, {}, package)
+    env.reset(seed=3)
+    base = env.unwrapped
+    if name == "fork":
+        u, v = base._painter.pixel(*base._state[:2])
+    else:
+        u, v = (np.asarray(base.agent.position) + 0.5) * 96 / 512 - 0.5
+    at = (int(round(v)), int(round(u)))
+    assert tuple(views["hand"][at]) == SKIN and tuple(views["mask"][at]) == MASK
+    changed = (views["hand"] != views["none"]).any(-1)
+    masked = (views["mask"] != views["none"]).any(-1)
+    assert 0 < changed.sum() < changed.size / 4
+    assert (masked <= changed).all() and masked.sum() >= 0.9 * changed.sum(), "the mask is the hand-and-arm silhouette"
+    env.close()
+
+
+def test_person_needs_pixels_and_a_known_mode():
+    for kwargs in ({"person": "hand"}, {"obs": "pixels", "person": "glove"}):
+        with pytest.raises(IlkitError) as e:
+            make_env("fork", **kwargs)
+        assert "person must be one of none, hand, mask" in str(e.value) and "\n" not in str(e.value)

@@ -19,7 +19,9 @@ the car for its heading; no trail (the picture shows the present only). The view
 the car: the decision reads where the obstacle is relative to the car *and* to the road's edges, which a
 fixed view shows at once (a car-centred one would have to span most of the road anyway to keep the obstacle
 in view from the start). The position and the obstacle come from the image only; the scripted expert reads
-the full state from its env (``state_observation``).
+the full state from its env (``state_observation``). ``person="hand"`` draws a kinesthetic demonstrator's
+hand and arm holding the car into the image, ``person="mask"`` masks that region
+(``ilkit.envs.render.person_view``).
 Action: steering in [-1, 1] (angular velocity = steering * max_turn). ``ForkDiscrete-v0`` bins it.
 Episode ends on collision or leaving the road (failure), on crossing the goal line (success,
 ``info["is_success"]``), or after ``max_steps`` (truncated).
@@ -47,7 +49,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ilkit.envs.render import ForkPainter
+from ilkit.envs.render import PERSON_MODES, ForkPainter, person_view
 from ilkit.envs.spaces import IMAGE, STATE, check_last_obs, check_obs_type, pixel_space
 
 ROAD_HALF_WIDTH = 2.0
@@ -69,8 +71,12 @@ class ForkEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(1 / DT)}
 
     def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS,
-                 gust: float = 0.0, obs: str = "state", image_size: int = IMAGE_SIZE) -> None:
+                 gust: float = 0.0, obs: str = "state", image_size: int = IMAGE_SIZE, person: str = "none") -> None:
         check_obs_type(obs)
+        if person not in PERSON_MODES or (person != "none" and obs != "pixels"):
+            raise ValueError(f"person must be one of {', '.join(PERSON_MODES)} (all but none need obs=pixels), "
+                             f"got person={person!r} with obs={obs!r}")
+        self.person = person
         if not 32 <= image_size <= 512:
             raise ValueError(f"image_size must be in [32, 512] pixels, got {image_size}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -186,6 +192,8 @@ class ForkEnv(gym.Env):
             return self.state_observation()
         state = np.array([np.clip(self._state[2], -np.pi, np.pi), SPEED], np.float32)
         image = self._painter.paint(self._state, self._obstacle, OBSTACLE_RADIUS, CAR_RADIUS)
+        if self.person != "none":  # the demonstrator's hand holds the car (kinesthetic teaching)
+            image = person_view(image, *self._painter.pixel(*self._state[:2]), self.person)
         self._last_obs = {STATE: state, IMAGE: image}
         return dict(self._last_obs)
 
@@ -212,9 +220,9 @@ class ForkDiscreteEnv(ForkEnv):
     """Fork with steering in ``n_bins`` evenly spaced values from -1 to 1 (``Discrete(n_bins)``)."""
 
     def __init__(self, render_mode: str | None = None, perturb: float = 0.0, max_steps: int = MAX_STEPS, n_bins: int = 5,
-                 gust: float = 0.0, obs: str = "state", image_size: int = IMAGE_SIZE) -> None:
+                 gust: float = 0.0, obs: str = "state", image_size: int = IMAGE_SIZE, person: str = "none") -> None:
         super().__init__(render_mode=render_mode, perturb=perturb, max_steps=max_steps, gust=gust, obs=obs,
-                         image_size=image_size)
+                         image_size=image_size, person=person)
         if n_bins < 2:
             raise ValueError(f"n_bins must be >= 2, got {n_bins}")
         self.bins = np.linspace(-1.0, 1.0, n_bins)

@@ -8,7 +8,9 @@ uint8) = the table from above as gym-pusht draws it (no action marker). The bloc
 Action (2): the agent's target position in [0, 512]^2 (a PD controller drives the agent there).
 ``info["is_success"]`` is gym-pusht's: coverage of the goal region above 95%, which also ends the
 episode; ``info["coverage"]`` is that fraction. The step limit is 300 (10 Hz). ``render()`` draws
-``size`` x ``size`` frames (with the action marker) whatever ``obs`` is.
+``size`` x ``size`` frames (with the action marker) whatever ``obs`` is. ``person="hand"`` draws a
+kinesthetic demonstrator's hand and arm holding the pusher into the image, ``person="mask"`` masks that
+region (``ilkit.envs.render.person_view``).
 
 The scripted expert (``ilkit.envs.pusht_expert.PushTExpert``) plans pushes on a copy of the simulator;
 it reads the bound env's exact state, so it is built for one env (as every expert here is).
@@ -22,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilkit.envs.optional import require
+from ilkit.envs.render import PERSON_MODES, person_view
 from ilkit.envs.spaces import IMAGE, STATE, check_last_obs, check_obs_type, pixel_space
 from ilkit.errors import IlkitError
 
@@ -34,9 +37,13 @@ class PushTEnv(gym.Wrapper):
     ``coverage`` from the first step."""
 
     def __init__(self, render_mode: str | None = None, size: int = RENDER_SIZE, obs: str = "state",
-                 image_size: int = IMAGE_SIZE, **kwargs: Any) -> None:
+                 image_size: int = IMAGE_SIZE, person: str = "none", **kwargs: Any) -> None:
         require("gym_pusht", "pusht", "pusht")
         check_obs_type(obs)
+        if person not in PERSON_MODES or (person != "none" and obs != "pixels"):
+            raise IlkitError(f"pusht: person must be one of {', '.join(PERSON_MODES)} (all but none need obs=pixels), "
+                             f"got person={person!r} with obs={obs!r}")
+        self.person = person
         if size < 96:  # gym-pusht draws the action marker with thickness size/96, which must be >= 1
             raise IlkitError(f"pusht: size must be >= 96 pixels, got {size}")
         self.pixels = obs == "pixels"
@@ -89,7 +96,12 @@ class PushTEnv(gym.Wrapper):
             return np.asarray(obs, np.float32)
         space = self.observation_space[STATE]
         state = np.clip(np.asarray(obs["agent_pos"], np.float32), space.low, space.high)
-        self._last_obs = {STATE: state, IMAGE: np.ascontiguousarray(obs["pixels"], dtype=np.uint8)}
+        image = np.ascontiguousarray(obs["pixels"], dtype=np.uint8)
+        if self.person != "none":  # the demonstrator's hand holds the pusher (kinesthetic teaching)
+            h, w = image.shape[:2]
+            u, v = (np.asarray(self.env.unwrapped.agent.position, np.float64) + 0.5) * (w / 512, h / 512) - 0.5
+            image = person_view(image, float(u), float(v), self.person)
+        self._last_obs = {STATE: state, IMAGE: image}
         return dict(self._last_obs)
 
 

@@ -148,22 +148,46 @@ class TrackPainter:
 
 
 SKIN, SLEEVE = (224, 172, 140), (60, 70, 120)
+MASK = (0, 0, 0)
+PERSON_MODES = ("none", "hand", "mask")
+"""What a pixel observation shows of a kinesthetic demonstrator (``person=`` of fork and pusht): nothing, their
+hand and arm over the agent they hold, or that hand-and-arm region masked out (whether a person is there or not)."""
+
+
+def person_silhouette(shape: tuple[int, int], u: float, v: float, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Boolean (H, W) masks of a person's forearm and hand in a frame of ``shape`` (H, W): a sleeve from below
+    the bottom edge up to pixel (``u``, ``v``), and a hand there (``scale`` 1 is sized for a 200-pixel frame).
+    The silhouette depends only on the hand's pixel, so a policy's camera can mask it with or without a person."""
+    h, w = shape
+    s = scale * max(h, w) / 200.0
+    rr, cc = np.ogrid[:h, :w]
+    u0, v0 = u + 0.35 * h, h + 0.1 * h  # the elbow side: below the frame's bottom edge, right of the hand
+    du, dv = u - u0, v - v0
+    t = np.clip(((cc - u0) * du + (rr - v0) * dv) / max(du * du + dv * dv, 1e-9), 0, 1)
+    arm = (cc - (u0 + t * du)) ** 2 + (rr - (v0 + t * dv)) ** 2 <= (9 * s) ** 2
+    hand = (rr - v) ** 2 + (cc - u) ** 2 <= (8 * s) ** 2
+    return arm, hand
 
 
 def draw_person_hand(frame: np.ndarray, u: float, v: float, scale: float = 1.0) -> np.ndarray:
-    """A copy of ``frame`` (H, W, 3) uint8 with a person's arm and hand drawn in: a sleeve from the bottom
-    edge up to pixel (``u``, ``v``), and a hand there (``scale`` 1 is sized for a 200-pixel-wide frame).
+    """A copy of ``frame`` (H, W, 3) uint8 with a person's arm and hand (``person_silhouette``) drawn in.
 
     What a camera sees during kinesthetic teaching: the demonstrator's own arm over the scene."""
     out = np.array(frame, copy=True)
-    h, w, _ = out.shape
-    s = scale * max(h, w) / 200.0
-    rr, cc = np.ogrid[:h, :w]
-    # the forearm: a thick segment from below the frame's bottom edge (right of the hand) to the hand
-    u0, v0 = u + 0.35 * h, h + 0.1 * h
-    du, dv = u - u0, v - v0
-    t = np.clip(((cc - u0) * du + (rr - v0) * dv) / max(du * du + dv * dv, 1e-9), 0, 1)
-    dist2 = (cc - (u0 + t * du)) ** 2 + (rr - (v0 + t * dv)) ** 2
-    out[dist2 <= (9 * s) ** 2] = SLEEVE
-    out[(rr - v) ** 2 + (cc - u) ** 2 <= (8 * s) ** 2] = SKIN
+    arm, hand = person_silhouette(out.shape[:2], u, v, scale)
+    out[arm] = SLEEVE
+    out[hand] = SKIN
+    return out
+
+
+def person_view(frame: np.ndarray, u: float, v: float, person: str, scale: float = 1.0) -> np.ndarray:
+    """``frame`` as the camera records it under ``person`` (``PERSON_MODES``) with the hand at pixel (u, v):
+    unchanged (``none``), the hand and arm drawn in (``hand``), or their silhouette painted ``MASK`` (``mask``)."""
+    if person == "none":
+        return frame
+    if person == "hand":
+        return draw_person_hand(frame, u, v, scale)
+    out = np.array(frame, copy=True)
+    arm, hand = person_silhouette(out.shape[:2], u, v, scale)
+    out[arm | hand] = MASK
     return out

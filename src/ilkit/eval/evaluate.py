@@ -60,6 +60,8 @@ class EvalReport:
     collision_rate: float | None = None
     left_fraction: float | None = None
     right_fraction: float | None = None
+    final_coverage: float | None = None
+    """Mean over episodes of the last step's ``info["coverage"]`` (pusht: the goal area the block covers)."""
     execute: str | None = None
     queries_per_episode: float | None = None
     ms_per_step: float | None = None
@@ -76,7 +78,7 @@ class EvalReport:
 
 
 def summarize(results: list[EpisodeResult], env: str, agent: str, seed: int) -> EvalReport:
-    """Aggregates episodes; fork-style infos add collision and left/right rates."""
+    """Aggregates episodes; fork-style infos add collision and left/right rates, pusht's the final coverage."""
     returns = np.array([r.total_return for r in results])
     succ = [r for r in results if r.success]
     report = EvalReport(
@@ -88,6 +90,8 @@ def summarize(results: list[EpisodeResult], env: str, agent: str, seed: int) -> 
     )
     if all("collision" in r.info for r in results):
         report.collision_rate = float(np.mean([bool(r.info["collision"]) for r in results]))
+    if all("coverage" in r.info for r in results):
+        report.final_coverage = float(np.mean([float(r.info["coverage"]) for r in results]))
     if all("passed_side" in r.info for r in results):
         sides = [r.info["passed_side"] for r in succ]
         report.left_fraction = sides.count("left") / len(sides) if sides else 0.0
