@@ -17,6 +17,7 @@ from typing import Optional
 import typer
 
 from ilkit.cli_bench import bench_app
+from ilkit.cli_interop import export_app, import_app
 from ilkit.cli_common import ConfigFile, EnvKwargs, JsonOut, LegacyCommand, SetItems, check_plot_path, resolve
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
@@ -24,6 +25,8 @@ from ilkit.errors import IlkitError
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="ilkit: collect demonstrations, train behaviour-cloning policies, evaluate them.")
 app.add_typer(bench_app, name="bench")
+app.add_typer(export_app, name="export")
+app.add_typer(import_app, name="import")
 
 
 @app.command(cls=LegacyCommand)
