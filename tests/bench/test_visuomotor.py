@@ -40,6 +40,8 @@ def test_rows_demos_and_resumption(tmp_path, monkeypatch):
 
     monkeypatch.setattr(visuomotor, "train_on_dataset", fail)
     assert run_visuomotor(cfg, log=None) == rows  # same config: the rows on disk are kept
+    cfg.heads = []  # fewer heads: the others' rows are dropped, none retrained
+    assert [r["policy"] for r in run_visuomotor(cfg, log=None)] == ["expert"]
 
 
 @pytest.mark.parametrize("change, message", [

@@ -12,7 +12,8 @@ three studies of the results page are configs of this one bench:
 Per condition the scripted expert records ``demos`` episodes (seeds ``seed``..; conditions with the same
 ``demo_env_kwargs`` share them); per head a policy trains on them and runs ``episodes`` seeded episodes
 (seeds 10,000..), the expert on the same seeds. ``results.json`` in ``out`` is rewritten after every row,
-and a rerun with the same config keeps the rows it already holds (a killed run continues).
+and a rerun with the same settings (the list of heads aside) keeps the rows it already holds: a killed
+run continues, and a head added later trains alone.
 """
 
 from __future__ import annotations
@@ -131,9 +132,10 @@ def run_visuomotor(cfg: VisuomotorConfig, log: Callable[[str], None] | None = pr
     path = out / "results.json"
     config = to_dict(cfg)
     rows: list[dict[str, Any]] = []
-    if path.is_file():
+    if path.is_file():  # rows of a run with the same settings (the list of heads aside) are kept
         old = json.loads(path.read_text())
-        rows = old["rows"] if old.get("config") == config else []
+        same = {**old.get("config", {}), "heads": cfg.heads} == config
+        rows = [r for r in old["rows"] if r["policy"] in (*cfg.heads, "expert")] if same else []
 
     def save() -> None:
         tmp = path.with_suffix(".tmp")
