@@ -4,7 +4,7 @@ Layers, bottom to top (``docs``: data flows one way)::
 
     ilkit (the root package: version only), errors
     -> data, config -> envs -> execute -> policies -> rollout -> collect -> algos -> eval -> bench
-    -> demo, cli, cli_common, cli_bench
+    -> demo, cli, cli_common, cli_bench, cli_interop
 
 Every module under ``src/ilkit`` is parsed with ``ast``: ``import``/``from ... import`` statements at any
 depth (inside functions too, and under ``if TYPE_CHECKING``) and ``importlib.import_module("...")`` calls
@@ -36,7 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("algos",),
     ("eval",),
     ("bench",),
-    ("demo", "cli", "cli_common", "cli_bench"),
+    ("demo", "cli", "cli_common", "cli_bench", "cli_interop"),
 )
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 
