@@ -43,12 +43,13 @@ def export_robomimic(
     out: Path = typer.Option(..., "--out", help="The robomimic HDF5 file to write (must not exist)."),
     mask: Optional[list[str]] = typer.Option(None, "--mask", help="A filter key: KEY=EPISODES writes mask/KEY listing "
                                              "those episodes' demos (repeatable), e.g. --mask valid=0,5,9."),
+    compress: bool = typer.Option(False, "--compress", help="gzip obs and next_obs (lossless; smaller, slower)."),
     json_out: bool = JsonOut,
 ) -> None:
     """Write a dataset as one robomimic HDF5 file (data/demo_i/{obs, next_obs, actions, rewards, dones})."""
     from ilkit.data.interop.robomimic import export_robomimic as run
 
-    rep = run(dataset, out, masks=_masks(mask))
+    rep = run(dataset, out, masks=_masks(mask), compress=compress)
     _out(rep.to_json(), json_out, _report_text("exported", rep))
 
 

@@ -18,7 +18,7 @@ from ._datasets import CAM, IMAGE, KINDS, assert_same, build  # noqa: E402
 @pytest.mark.parametrize("kind", KINDS)
 def test_ilkit_to_robomimic_to_ilkit_gives_back_every_value(tmp_path, kind):
     src = build(tmp_path / "src", kind)
-    rep = export_robomimic(src.root, tmp_path / "demo.hdf5")
+    rep = export_robomimic(src.root, tmp_path / "demo.hdf5", compress=kind == "cameras-extras")
     assert (rep.episodes, rep.steps) == (3, 16)
     back = import_robomimic(tmp_path / "demo.hdf5", tmp_path / "back")
     assert back.notes == []
@@ -201,8 +201,10 @@ def test_the_cli_exports_and_imports_with_filter_keys(tmp_path):
     build(tmp_path / "src")
     runner = CliRunner()
     res = runner.invoke(app, ["export", "robomimic", str(tmp_path / "src"), "--out", str(tmp_path / "d.hdf5"),
-                              "--mask", "valid=2", "--mask", "train=0,1", "--json"])
+                              "--mask", "valid=2", "--mask", "train=0,1", "--compress", "--json"])
     assert res.exit_code == 0, res.output
+    with h5py.File(tmp_path / "d.hdf5", "r") as f:
+        assert f["data/demo_0/obs/state"].compression == "gzip" and f["data/demo_0/actions"].compression is None
     assert json.loads(res.output.strip().splitlines()[-1]) == {"path": str(tmp_path / "d.hdf5"), "episodes": 3, "steps": 16, "notes": []}
     res = runner.invoke(app, ["import", "robomimic", str(tmp_path / "d.hdf5"), "--out", str(tmp_path / "valid"),
                               "--filter-key", "valid", "--env", "fork-v2"])
@@ -220,3 +222,32 @@ def test_a_cli_error_is_one_line_and_exit_code_2(tmp_path, monkeypatch, capsys):
         main()
     assert e.value.code == 2
     assert capsys.readouterr().err == f"ilkit import robomimic: error: {tmp_path / 'missing.hdf5'}: no such file\n"
+
+
+def test_keys_from_metadata_cannot_point_elsewhere_in_the_file(tmp_path):
+    import_robomimic(robomimic_file(tmp_path / "lift.hdf5"), tmp_path / "lift")
+    info = tmp_path / "lift" / "meta" / "info.json"
+    raw = json.loads(info.read_text())
+    raw["extra"]["robomimic"]["obs_keys"][0][0] = "../../data/demo_0/actions"
+    info.write_text(json.dumps(raw))
+    with pytest.raises(IlkitError, match=r"feature 'observation.state' maps to robomimic key '../../data/demo_0/actions': use a plain name"):
+        export_robomimic(tmp_path / "lift", tmp_path / "out.hdf5")
+    assert not (tmp_path / "out.hdf5").exists()
+
+
+def test_robomimics_own_sequence_dataset_reads_the_export(tmp_path):
+    """Runs where robomimic is installed (``pip install --no-deps robomimic termcolor`` beside a CPU torch)."""
+    pytest.importorskip("termcolor")
+    obs_utils = pytest.importorskip("robomimic.utils.obs_utils")
+    from robomimic.utils.dataset import SequenceDataset
+
+    src = build(tmp_path / "src", "cameras-extras")
+    export_robomimic(src.root, tmp_path / "d.hdf5", masks={"train": [0, 1]})
+    obs_utils.initialize_obs_utils_with_obs_specs({"obs": {"low_dim": ["state"], "rgb": ["image", "wrist_image"]}})
+    ds = SequenceDataset(hdf5_path=str(tmp_path / "d.hdf5"), obs_keys=("state", "image", "wrist_image"),
+                         dataset_keys=("actions", "rewards", "dones"), seq_length=3, hdf5_cache_mode=None,
+                         filter_by_attribute="train")
+    assert ds.n_demos == 2 and len(ds) == 4 + 7
+    item, ep = ds[4 + 1], src.load_episode(1)  # demo_1 from its step 1
+    assert np.array_equal(item["obs"]["state"], ep.obs[1:4]) and np.array_equal(item["next_obs"]["state"], ep.obs[2:5])
+    assert np.array_equal(item["actions"], ep.action[1:4]) and item["obs"]["image"].dtype == np.uint8

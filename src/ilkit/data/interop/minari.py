@@ -93,6 +93,10 @@ def layout(info: DatasetInfo) -> dict[str, Slot]:
             out[name] = Slot(("image." + name.removeprefix("observation.images."),))
         else:
             out[name] = Slot((name.removeprefix("observation."),))
+    for name, slot in out.items():
+        for key in slot.keys:  # Minari stores Dict keys as HDF5 group names: never a path
+            if not isinstance(key, str) or not key or "/" in key:
+                raise IlkitError(f"feature {name!r} maps to observation key {key!r}: use a plain name (no '/')")
     return out
 
 

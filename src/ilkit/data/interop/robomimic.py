@@ -108,14 +108,20 @@ def layout(info: DatasetInfo) -> dict[str, Slot]:
             raise IlkitError(f"feature {name!r} has the name of a robomimic dataset; rename it before exporting")
         else:
             out[name] = Slot("demo", (name,))
+    for name, slot in out.items():
+        for key in slot.keys:  # names inside one demo group: never a path to elsewhere in the file
+            if not isinstance(key, str) or not key or "/" in key or key in (".", ".."):
+                raise IlkitError(f"feature {name!r} maps to robomimic key {key!r}: use a plain name (no '/')")
     return out
 
 
 # ---- export -------------------------------------------------------------------------------------------
-def export_robomimic(dataset: str | Path, out: str | Path, *, masks: dict[str, list[int]] | None = None) -> Report:
+def export_robomimic(dataset: str | Path, out: str | Path, *, masks: dict[str, list[int]] | None = None,
+                     compress: bool = False) -> Report:
     """Writes ilkit dataset ``dataset`` as the robomimic file ``out`` (written to a temporary file, then
     renamed). ``masks`` (filter key -> episode indices) adds ``mask/<key>`` lists to those the episodes'
-    ``robomimic_masks`` tags name. Errors: an existing ``out``, a bad filter key or index."""
+    ``robomimic_masks`` tags name; ``compress`` gzips obs and next_obs (lossless, as robomimic's
+    ``dataset_states_to_obs.py --compress``). Errors: an existing ``out``, a bad filter key or index."""
     import h5py
 
     ds, out = Dataset(dataset), Path(out)
@@ -137,7 +143,7 @@ def export_robomimic(dataset: str | Path, out: str | Path, *, masks: dict[str, l
             data.attrs["total"] = ds.num_steps
             data.attrs["ilkit_info"] = json.dumps(ds.info.to_json())
             for ep in ds.iter_episodes():
-                _write_demo(data.create_group(f"demo_{ep.meta.index}"), ep, plan)
+                _write_demo(data.create_group(f"demo_{ep.meta.index}"), ep, plan, compress)
             for key, demos in sorted(members.items()):
                 f[f"mask/{key}"] = np.array(demos, dtype="S")
         os.replace(tmp, out)
@@ -147,14 +153,21 @@ def export_robomimic(dataset: str | Path, out: str | Path, *, masks: dict[str, l
     return Report(str(out), len(ds), ds.num_steps)
 
 
-def _write_demo(g: Any, ep: Any, plan: dict[str, Slot]) -> None:
+def _write_demo(g: Any, ep: Any, plan: dict[str, Slot], compress: bool) -> None:
     n = len(ep)
     g.attrs["num_samples"] = n
     for k, v in meta_attrs(ep.meta).items():
         g.attrs[k] = v
-    for k, v in ep.meta.tags.get("robomimic_attrs", {}).items():
+    restored = ep.meta.tags.get("robomimic_attrs", {})
+    if not isinstance(restored, dict):
+        raise IlkitError(f"episode {ep.meta.index}: tags.robomimic_attrs is not an object")
+    for k, v in restored.items():
         if k not in g.attrs:
-            g.attrs[k] = v
+            try:
+                g.attrs[k] = v
+            except (TypeError, ValueError):
+                raise IlkitError(f"episode {ep.meta.index}: tags.robomimic_attrs.{k} = {v!r} is not an HDF5 attribute "
+                                 "(a string, number or list of numbers)") from None
     arrays = {OBS: ep.obs, ACTION: ep.action, **ep.extra}
     for name, slot in plan.items():
         arr = arrays[name]
@@ -165,8 +178,9 @@ def _write_demo(g: Any, ep: Any, plan: dict[str, Slot]) -> None:
             parts = [arr[:, a:b] for a, b in zip(bounds[:-1], bounds[1:])]
         for key, part in zip(slot.keys, parts):
             if slot.group == "obs":
-                g[f"obs/{key}"] = part
-                g[f"next_obs/{key}"] = np.concatenate([part[1:], part[-1:]])
+                gzip = "gzip" if compress else None
+                g.create_dataset(f"obs/{key}", data=part, compression=gzip)
+                g.create_dataset(f"next_obs/{key}", data=np.concatenate([part[1:], part[-1:]]), compression=gzip)
             else:
                 g[key] = part
     g["rewards"] = ep.reward
@@ -178,7 +192,10 @@ def _mask_members(ds: Dataset, masks: dict[str, list[int]]) -> dict[str, list[st
     """Filter key -> demo names, from the episodes' ``robomimic_masks`` tags and ``masks``."""
     out: dict[str, list[str]] = {}
     for m in ds.episodes:
-        for key in m.tags.get("robomimic_masks", []):
+        listed = m.tags.get("robomimic_masks", [])
+        if not isinstance(listed, list):
+            raise IlkitError(f"dataset {ds.root} episode {m.index}: tags.robomimic_masks is not a list of filter keys")
+        for key in listed:
             out.setdefault(_mask_name(key), []).append(f"demo_{m.index}")
     for key, indices in masks.items():
         names = out.setdefault(_mask_name(key), [])
