@@ -12,11 +12,11 @@ gym = pytest.importorskip("gymnasium")
 
 from minari.data_collector import EpisodeBuffer  # noqa: E402
 
-from ilkit.data import ACTION, OBS, Dataset  # noqa: E402
+from ilkit.data import ACTION, Dataset  # noqa: E402
 from ilkit.data.interop.minari import export_minari, import_minari, resolve  # noqa: E402
 from ilkit.errors import IlkitError  # noqa: E402
 
-from ._datasets import CAM, IMAGE, KINDS, assert_same, build  # noqa: E402
+from ._datasets import CAM, KINDS, assert_same, build  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -12,7 +12,7 @@ from ilkit.data import ACTION, OBS, Dataset  # noqa: E402
 from ilkit.data.interop.robomimic import ENV_STATE, export_robomimic, import_robomimic  # noqa: E402
 from ilkit.errors import IlkitError  # noqa: E402
 
-from ._datasets import CAM, IMAGE, KINDS, assert_same, build  # noqa: E402
+from ._datasets import IMAGE, KINDS, assert_same, build  # noqa: E402
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -27,6 +27,7 @@ their Minari id and other metadata in tags (``minari_episode``, ``minari_metadat
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import re
@@ -203,8 +204,6 @@ def export_minari(dataset: str | Path, target: str, *, description: str | None =
                              terminations=ep.terminated, truncations=ep.truncated, infos=infos or None)
 
     kwargs: dict[str, Any] = {}
-    import inspect
-
     if "jpeg_encoding" in inspect.signature(minari.create_dataset_from_buffers).parameters:
         kwargs["jpeg_encoding"] = False  # images byte for byte (Minari's default is lossy JPEG)
     root.mkdir(parents=True, exist_ok=True)
