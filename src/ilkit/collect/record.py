@@ -2,7 +2,8 @@
 
 ``record(cfg)`` builds the env (rendering), its mapping and the device, creates the dataset (or, with
 ``resume``, appends to it: episode seeds go on from its episode count, and ``episodes`` means that many
-more), opens the window and drives a ``RecordSession`` until it is done. ``key_table_for`` is the table
+more), opens the window (``ui`` window: pygame; web: the same recorder as a local web page,
+``ilkit.collect.web``) and drives a ``RecordSession`` until it is done. ``key_table_for`` is the table
 ``--keys`` prints.
 """
 
@@ -18,6 +19,7 @@ from ilkit.collect.mapping import EnvMapping
 from ilkit.collect.mappings import mapping_for
 from ilkit.collect.recorder import dataset_info_for
 from ilkit.collect.session import IMAGE, RecordSession, View
+from ilkit.collect.web import DEFAULT_HOST, DEFAULT_PORT, UIS, open_screen
 from ilkit.data.dataset import Dataset
 from ilkit.data.schema import Feature
 from ilkit.envs.registry import make_env
@@ -55,6 +57,20 @@ class RecordConfig:
     """Append to an existing dataset at ``--out``."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Env options (``--env-kwargs k=v``), e.g. ``size=96`` for a smaller Meta-World render."""
+    ui: str = "window"
+    """``window`` (pygame) or ``web`` (a local web page: frames to the browser, its keyboard, mouse and gamepad back)."""
+    host: str = DEFAULT_HOST
+    """``ui`` web: the address served; any but a loopback one needs the token printed in the URL."""
+    port: int = DEFAULT_PORT
+    """``ui`` web: the port served (0: a free one)."""
+
+    def __post_init__(self) -> None:
+        if self.ui not in UIS:
+            raise IlkitError(f"ui {self.ui!r}: use {' or '.join(UIS)}")
+        if not (isinstance(self.port, int) and 0 <= self.port <= 65535):
+            raise IlkitError(f"port {self.port!r}: use 0 (a free port) to 65535")
+        if not self.host:
+            raise IlkitError("host is empty: use 127.0.0.1 (this machine only) or an address of this machine")
 
 
 def window_scale(frame_height: int) -> float:
@@ -143,9 +159,9 @@ def record(cfg: RecordConfig, out: str | Path, *, screenshot: str | Path | None 
 
     ``screenshot``: save the window as an image after its first frames (docs, tests). ``max_steps``
     bounds the control steps (tests)."""
-    from ilkit.collect.window import Window, drive
+    from ilkit.collect.window import drive
 
-    env, mapping, device, keys = setup(cfg)
+    env, mapping, device, keys = setup(cfg, connected=cfg.ui == "window")  # web: the gamepad is the browser's
     ds = open_dataset(cfg, out, env)
     fps = cfg.fps if cfg.fps is not None else default_fps(env)
     session = RecordSession(env, mapping, device, ds, keys, mode=cfg.mode, episodes=cfg.episodes, seed=cfg.seed,
@@ -154,15 +170,17 @@ def record(cfg: RecordConfig, out: str | Path, *, screenshot: str | Path | None 
     frame = session.display_frame()
     title = f"ilkit record {cfg.env} - {cfg.mode} - {cfg.device}"
     scale = cfg.scale if cfg.scale is not None else window_scale(frame.shape[0])
-    window = Window(title, frame.shape[:2], scale=scale)
+    window = open_screen(cfg.ui, title, frame.shape[:2], scale, host=cfg.host, port=cfg.port)
 
     shots = []
 
-    def shot(w: Window, n: int) -> None:
+    def shot(w: Any, n: int) -> None:
         if screenshot is not None and n == 5:
             shots.append(w.save(screenshot))
 
     try:
+        if cfg.ui == "web":
+            window.wait_for_page()  # the rates reported start when the person can see the recorder
         stats = drive(session, window, fps, lambda view, dfps: overlay_lines(view, keys, dfps, title), max_steps=max_steps, on_frame=shot,
                       background=background_renderer(env))
         if screenshot is not None and not shots:  # fewer than 5 frames: the last one
