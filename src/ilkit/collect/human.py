@@ -1,4 +1,5 @@
-"""HG-DAgger with a person: the learner drives in a window and the person takes over with a device.
+"""HG-DAgger with a person: the learner drives in a window (or a web page: ``ui`` web, ``ilkit.collect.web``)
+and the person takes over with a device.
 
     HumanSupervisor   the window, the device, the env's teleop mapping, the key table, the pacing
     HumanExpert       the expert protocol of ``ilkit.envs.experts``: the person's teleop action now
@@ -33,6 +34,7 @@ from ilkit.collect.devices import DEVICES, Device, InputState
 from ilkit.collect.keys import INTERVENE_KEYS, KeyTable, key_table
 from ilkit.collect.mapping import EnvMapping
 from ilkit.collect.mappings import mapping_for
+from ilkit.collect.web import DEFAULT_HOST, DEFAULT_PORT, UIS, open_screen
 from ilkit.errors import IlkitError
 
 GATE_MODES = ("hold", "toggle")
@@ -48,7 +50,7 @@ class OperatorStopped(IlkitError):
 
 
 class Screen(Protocol):
-    """What the supervisor draws on and reads from: ``ilkit.collect.window.Window``, or a test's fake."""
+    """What the supervisor draws on and reads from: ``ilkit.collect.window.Window``, ``ilkit.collect.web.WebScreen``, or a test's fake."""
 
     def poll(self) -> InputState: ...
 
@@ -65,12 +67,14 @@ class HumanSupervisor:
 
     ``probe`` is an env of that name: the mapping's checks (a device the env refuses) and the key table
     (a collision) fail here, in one line, before any rollout. ``fps``: control steps a second (None:
-    ``default_fps``). ``window``: a ``Screen``; None opens a ``collect.window.Window`` sized to the first
-    frame (and ``close`` closes it). ``attach(env)`` binds the env whose frames are shown; it must render
-    ``rgb_array`` frames."""
+    ``default_fps``). ``window``: a ``Screen``; None opens one sized to the first frame (and ``close``
+    closes it): ``ui`` window, a ``collect.window.Window``; web, a ``collect.web.WebScreen`` served at
+    ``host``:``port``, whose first sample waits for the page. ``attach(env)`` binds the env whose frames
+    are shown; it must render ``rgb_array`` frames."""
 
     def __init__(self, env_name: str, probe: gym.Env, device: str = "keyboard", *, fps: float | None = None, mode: str = "hold",
-                 window: Screen | None = None, title: str | None = None, scale: float | None = None,
+                 window: Screen | None = None, title: str | None = None, scale: float | None = None, ui: str = "window",
+                 host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep) -> None:
         if device not in DEVICES:
             raise IlkitError(f"--device {device!r}: use {', '.join(DEVICES)}")
@@ -88,7 +92,10 @@ class HumanSupervisor:
         self.env: gym.Env | None = None
         self.window, self._owns_window = window, window is None
         self.title = title or f"ilkit dagger {env_name} - human gate - {device}"
+        if ui not in UIS:
+            raise IlkitError(f"gate.ui {ui!r}: use {' or '.join(UIS)}")
         self.scale, self.clock, self.sleep = scale, clock, sleep
+        self.ui, self.host, self.port = ui, host, port
         self.round, self.rollout, self.rollouts = 0, 0, 0
         self.step = 0
         self.in_control = False
@@ -181,12 +188,10 @@ class HumanSupervisor:
 
     def _screen(self, shape: tuple[int, int] | None = None) -> Screen:
         if self.window is None:
-            from ilkit.collect.window import Window
-
             if shape is None:
                 shape = tuple(self._render().shape[:2])  # type: ignore[assignment]
             scale = self.scale if self.scale is not None else min(3.0, 720 / shape[0])  # as ``ilkit record`` sizes it
-            self.window = Window(self.title, shape, scale=scale)  # type: ignore[arg-type]
+            self.window = open_screen(self.ui, self.title, shape, scale, host=self.host, port=self.port)  # type: ignore[arg-type]
         return self.window
 
     def _render(self) -> np.ndarray:

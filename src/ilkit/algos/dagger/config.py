@@ -22,6 +22,7 @@ from ilkit.algos.dagger.gates import DEVIATIONS
 from ilkit.algos.dagger.queries import QUERY_KINDS
 from ilkit.collect.devices import DEVICES
 from ilkit.collect.human import GATE_MODES
+from ilkit.collect.web import DEFAULT_HOST, DEFAULT_PORT, UIS
 from ilkit.data.samplers import make_sampler
 from ilkit.errors import IlkitError
 from ilkit.policies.config import PolicySpec
@@ -79,6 +80,12 @@ class GateConfig:
     mode: str = "hold"
     """A human gate's take-over control: ``hold``, the person drives while holding it; ``toggle``, one
     press takes over and the next hands back (``ilkit.collect.human``)."""
+    ui: str = "window"
+    """A human gate's screen: ``window`` (pygame) or ``web`` (a local web page, ``ilkit.collect.web``)."""
+    host: str = DEFAULT_HOST
+    """``ui`` web: the address served; any but a loopback one needs the token printed in the URL."""
+    port: int = DEFAULT_PORT
+    """``ui`` web: the port served (0: a free one)."""
 
     def __post_init__(self) -> None:
         if self.kind not in GATE_KINDS:
@@ -99,6 +106,12 @@ class GateConfig:
             raise IlkitError(f"gate.mode {self.mode!r}: use {' or '.join(GATE_MODES)}")
         if self.kind != "human" and self.mode != "hold":
             raise IlkitError(f"gate.mode {self.mode}: only a person holds or toggles a take-over control (gate.kind human)")
+        if self.ui not in UIS:
+            raise IlkitError(f"gate.ui {self.ui!r}: use {' or '.join(UIS)}")
+        if self.kind != "human" and (self.ui, self.host, self.port) != ("window", DEFAULT_HOST, DEFAULT_PORT):
+            raise IlkitError("gate.ui, gate.host and gate.port set where a person watches: they need gate.kind human")
+        if not (isinstance(self.port, int) and 0 <= self.port <= 65535):
+            raise IlkitError(f"gate.port {self.port!r}: use 0 (a free port) to 65535")
         if self.kind == "human" and self.novelty is not None:
             raise IlkitError("gate.novelty decides when an auto gate takes over; with gate.kind human the person decides: drop it")
         if self.kind == "human" and self.label_pre_steps:

@@ -90,11 +90,12 @@ class DaggerRun:
         self.supervisor: HumanSupervisor | None = None
         if self.human:
             assert gate is not None
-            if window is None and config.device == "gamepad":
+            if window is None and config.device == "gamepad" and gate.ui == "window":  # web: the gamepad is the browser's
                 from ilkit.collect.devices import require_gamepad
 
                 require_gamepad()
-            self.supervisor = HumanSupervisor(config.env, probe, config.device, fps=config.fps, mode=gate.mode, window=window)
+            self.supervisor = HumanSupervisor(config.env, probe, config.device, fps=config.fps, mode=gate.mode, window=window,
+                                              ui=gate.ui, host=gate.host, port=gate.port)
         if gate is not None:  # a bad gate setting fails here, before any work, in one line
             self.new_gate()
         self.info = dataset_info_for(config.env, probe, config.env_kwargs)
