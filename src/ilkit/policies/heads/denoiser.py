@@ -3,14 +3,24 @@
 Conditioning is strong on purpose: the observation features and a sinusoidal time embedding enter at
 the input and again in every residual block through FiLM (per-block scale and shift), so the
 observation shapes every layer rather than being concatenated once.
+
+Sampling calls the network once per step with the same features and a time from a fixed schedule, so
+everything that depends only on (features, t) -- the time embedding, the conditioning part of the input
+layer and every block's FiLM scale and shift -- is computed once per decision for all steps
+(``condition``), and a step (``step``) runs only the layers that read the noisy chunk::
+
+    condition(features (B, F), times (S,))  -> Conditioning   once per decision
+    step(x (B, k*Da), cond, i)              -> (B, k*Da)       per step: == forward(x, times[i], features)
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from ilkit.policies.backbones import ResidualBlock
 
@@ -23,12 +33,21 @@ def sinusoidal(t: torch.Tensor, dim: int, scale: float = 1000.0) -> torch.Tensor
     return torch.cat([angles.sin(), angles.cos()], -1)
 
 
+@dataclass
+class Conditioning:
+    """The (features, t)-only terms of every sampling step: ``inp[i]`` (B, hidden) is the input layer's
+    bias plus its conditioning part at step i; ``film[i][b]`` is block b's (1 + scale, shift), each (B, hidden)."""
+
+    inp: list[torch.Tensor]
+    film: list[list[tuple[torch.Tensor, torch.Tensor]]]
+
+
 class Denoiser(nn.Module):
     """MLP with FiLM residual blocks over the flattened chunk (B, k*Da)."""
 
     def __init__(self, size: int, feature_dim: int, hidden: int = 256, depth: int = 3, time_dim: int = 64) -> None:
         super().__init__()
-        self.time_dim = time_dim
+        self.size, self.feature_dim, self.time_dim = size, feature_dim, time_dim
         self.time = nn.Sequential(nn.Linear(time_dim, time_dim), nn.GELU(), nn.Linear(time_dim, time_dim))
         cond_dim = feature_dim + time_dim
         self.inp = nn.Linear(size + cond_dim, hidden)
@@ -43,3 +62,33 @@ class Denoiser(nn.Module):
         for block in self.blocks:
             h = block(h, cond)
         return self.out(self.norm(h))
+
+    def condition(self, features: torch.Tensor, times: torch.Tensor) -> Conditioning:
+        """features (B, F), the sampler's times (S,) in [0, 1] -> the terms ``step`` reuses at each of them.
+
+        A linear layer over [features, time embedding] splits into a features part (B rows, once) and a
+        time part (S rows, once), added by broadcasting, instead of (S * B) rows of the full layer."""
+        Fd, D = self.feature_dim, self.size
+        temb = self.time(sinusoidal(times, self.time_dim))  # (S, time_dim)
+
+        def split(weight: torch.Tensor, bias: torch.Tensor, start: int) -> torch.Tensor:
+            # (S, B, out): W_f features + W_t temb + b, where the input layer's x columns come first.
+            wf, wt = weight[:, start:start + Fd], weight[:, start + Fd:]
+            return (F.linear(features, wf) + F.linear(temb, wt, bias).unsqueeze(1))
+
+        inp = split(self.inp.weight, self.inp.bias, D).unbind(0)
+        films = []
+        for block in self.blocks:
+            scale, shift = split(block.film.weight, block.film.bias, 0).chunk(2, dim=-1)  # (S, B, hidden) each
+            films.append(list(zip((scale + 1).unbind(0), shift.unbind(0))))
+        return Conditioning(list(inp), [list(step) for step in zip(*films)] if films else [[] for _ in inp])
+
+    def step(self, x: torch.Tensor, cond: Conditioning, i: int) -> torch.Tensor:
+        """x (B, k*Da) at the sampler's i-th time -> (B, k*Da); equals ``forward(x, times[i], features)``."""
+        h = torch.addmm(cond.inp[i], x, self.inp.weight[:, : self.size].t())  # (B, hidden)
+        for block, (scale1, shift) in zip(self.blocks, cond.film[i]):
+            z = F.layer_norm(h, block.norm.normalized_shape, block.norm.weight, block.norm.bias, block.norm.eps)
+            z = F.gelu(F.linear(torch.addcmul(shift, z, scale1), block.fc1.weight, block.fc1.bias))
+            h = torch.addmm(h, z, block.fc2.weight.t()).add_(block.fc2.bias)
+        h = F.layer_norm(h, self.norm.normalized_shape, self.norm.weight, self.norm.bias, self.norm.eps)
+        return F.linear(h, self.out.weight, self.out.bias)

@@ -67,16 +67,16 @@ class DiffusionHead(Head):
         feats = features.repeat_interleave(n, 0)  # (B*n, F)
         x = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
         steps = torch.linspace(self.T - 1, 0, self.inference_steps).round().long().tolist()
-        for i, t in enumerate(steps):
-            ab = self.alpha_bar[t]
-            ab_prev = self.alpha_bar[steps[i + 1]] if i + 1 < len(steps) else torch.tensor(1.0)
-            out = self.net(x, torch.full((B * n,), t / self.T, device=x.device), feats)
-            if self.prediction == "epsilon":
-                x0 = (x - (1 - ab).sqrt() * out) / ab.sqrt()
-            else:
-                x0 = out
+        cond = self.net.condition(feats, torch.tensor(steps, dtype=torch.float32, device=x.device) / self.T)
+        ab = self.alpha_bar[steps].double().tolist() + [1.0]  # abar at each step, then 1 (the clean chunk)
+        for i in range(len(steps)):
+            a, a_prev = ab[i], ab[i + 1]
+            out = self.net.step(x, cond, i)
+            x0 = (x - math.sqrt(1 - a) * out) / math.sqrt(a) if self.prediction == "epsilon" else out
             if self.clip_sample:
                 x0 = x0.clamp(-1, 1)
-            eps = (x - ab.sqrt() * x0) / (1 - ab).sqrt()
-            x = ab_prev.sqrt() * x0 + (1 - ab_prev).sqrt() * eps  # DDIM, eta = 0
+            # DDIM, eta = 0: x' = sqrt(abar') x0 + sqrt(1 - abar') eps with eps = (x - sqrt(abar) x0) / sqrt(1 - abar),
+            # folded into x' = c_x x + c_0 x0.
+            c_x = math.sqrt((1 - a_prev) / (1 - a))
+            x = torch.add(x * c_x, x0, alpha=math.sqrt(a_prev) - c_x * math.sqrt(a))
         return x.view(B, n, self.chunk, self.action_dim)

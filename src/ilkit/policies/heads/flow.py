@@ -66,6 +66,17 @@ class FlowHead(Head):
     def sample(self, features, n, generator=None):
         B = features.shape[0]
         feats = features.repeat_interleave(n, 0)  # (B*n, F)
-        x0 = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
-        x1 = integrate(lambda x, t: self.net(x, t, feats), x0, self.inference_steps, self.integrator)
-        return x1.view(B, n, self.chunk, self.action_dim)
+        x = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
+        steps, dt = self.inference_steps, 1.0 / self.inference_steps
+        # The times integrate() visits, so the features-and-time terms are computed once for all of them.
+        t = torch.arange(steps, device=x.device, dtype=torch.float32) * dt
+        if self.integrator == "euler":
+            cond = self.net.condition(feats, t)
+            for i in range(steps):
+                x = x + dt * self.net.step(x, cond, i)
+        else:
+            cond = self.net.condition(feats, torch.stack([t, t + 0.5 * dt], 1).flatten())  # (2S,): t_i, t_i + dt/2
+            for i in range(steps):
+                x_mid = x + 0.5 * dt * self.net.step(x, cond, 2 * i)
+                x = x + dt * self.net.step(x_mid, cond, 2 * i + 1)
+        return x.view(B, n, self.chunk, self.action_dim)
