@@ -25,8 +25,11 @@ histograms use the same temperature; ``temperature=1`` is the unsharpened model 
 
 from __future__ import annotations
 
+from typing import Callable
+
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from ilkit.policies.heads.base import Head, check_option, fill_padding, masked_mean
 
@@ -114,17 +117,43 @@ class ARHead(Head):
         return loss, {"ce": loss.item()}
 
     def _draw(self, features: torch.Tensor, generator: torch.Generator | None, greedy: bool) -> torch.Tensor:
-        """One chunk of bins per row: (B, L)."""
-        prev = torch.zeros(features.shape[0], 0, dtype=torch.long, device=features.device)
-        for _ in range(self.length):
-            logits = self(features, prev)[:, -1]  # (B, bins)
-            if greedy:
-                nxt = logits.argmax(-1, keepdim=True)
-            else:
-                nxt = torch.multinomial((logits / self.temperature).softmax(-1), 1, generator=generator)
-            prev = torch.cat([prev, nxt], 1)
-        return prev
+        """One chunk of bins per row: (B, L), token by token.
 
+        Each token costs the same whatever its position, so a chunk costs time linear in L = k * Da:
+        MADE adds the new token's column block to the first layer's pre-activation instead of re-running
+        the whole input, and computes only the next token's logits; the transformer keeps each layer's
+        keys and values (a KV cache) and runs only the new token. Both give the same logits as
+        ``forward`` on the prefix, so the draws are those of the plain loop over ``forward``.
+        """
+        step = self.made.decoder(features) if self.arch == "made" else self._transformer_decoder(features)
+        out = torch.empty(features.shape[0], self.length, dtype=torch.long, device=features.device)
+        for j in range(self.length):
+            logits = step(out[:, j - 1] if j else None)  # (B, bins) for token j
+            if greedy:
+                out[:, j] = logits.argmax(-1)
+            else:
+                out[:, j] = torch.multinomial((logits / self.temperature).softmax(-1), 1, generator=generator)[:, 0]
+        return out
+
+    def _transformer_decoder(self, features: torch.Tensor) -> Callable[[torch.Tensor | None], torch.Tensor]:
+        """The causal transformer one token at a time with a KV cache: step(previous token (B,) or None) -> logits (B, bins)."""
+        B, (L, d) = features.shape[0], self.pos.shape
+        H = self.blocks.layers[0].self_attn.num_heads
+        cond = self.cond(features)  # (B, d)
+        cache = [(features.new_empty(B, H, L, d // H), features.new_empty(B, H, L, d // H)) for _ in self.blocks.layers]
+        j = 0
+
+        def step(prev: torch.Tensor | None) -> torch.Tensor:
+            nonlocal j
+            tok = self.start[:, 0].expand(B, -1) if prev is None else self.tok(prev)
+            x = tok + self.pos[j] + cond  # (B, d)
+            for layer, (keys, values) in zip(self.blocks.layers, cache):
+                x = x + _attend_cached(layer, layer.norm1(x), keys, values, j)
+                x = x + layer.linear2(layer.activation(layer.linear1(layer.norm2(x))))
+            j += 1
+            return self.out(self.norm(x))
+
+        return step
     def sample(self, features, n, generator=None):
         B = features.shape[0]
         idx = self._draw(features.repeat_interleave(n, 0), generator, greedy=False)  # (B*n, L)
@@ -170,3 +199,43 @@ class MADE(nn.Module):
         h = self.act(self.l1(x))
         h = h + self.act(self.l2(h))
         return self.out(h).view(-1, self.length, self.bins)
+
+    def decoder(self, features: torch.Tensor) -> Callable[[torch.Tensor | None], torch.Tensor]:
+        """Token-by-token logits: step(previous token (B,) or None for the first) -> logits (B, bins) of the
+        next token, equal to ``forward``'s for that token.
+
+        Each step adds one token's embedding through its (hidden, embed) column block of the first layer
+        and computes one token's (bins, hidden) output rows. Those blocks' masks are constant along a row
+        (l1: units of degree >= j + 1) or a column (out: units of degree <= j), so a step masks a (hidden,)
+        vector instead of the weights; the features' columns are never masked."""
+        F_dim, E = features.shape[1], self.tok.embedding_dim
+        degree = torch.arange(self.l2.weight.shape[0], device=features.device) % self.length  # (hidden,) as in __init__
+        w2 = self.l2.weight * self.l2.mask  # (hidden, hidden), masked once per chunk
+        pre = F.linear(features, self.l1.weight[:, :F_dim], self.l1.bias)  # (B, hidden): the first layer before any token
+        j = 0
+
+        def step(prev: torch.Tensor | None) -> torch.Tensor:
+            nonlocal pre, j
+            if prev is not None:  # token j - 1 (input degree j) enters the units of degree >= j
+                cols = slice(F_dim + (j - 1) * E, F_dim + j * E)
+                pre = pre + F.linear(self.tok(prev), self.l1.weight[:, cols]) * (degree >= j)
+            h = self.act(pre)
+            h = h + self.act(F.linear(h, w2, self.l2.bias))
+            rows, seen = slice(j * self.bins, (j + 1) * self.bins), degree <= j  # token j reads units of degree <= j
+            j += 1
+            return F.linear(h * seen, self.out.weight[rows], self.out.bias[rows])  # (B, bins)
+        return step
+
+
+def _attend_cached(layer: nn.TransformerEncoderLayer, x: torch.Tensor, keys: torch.Tensor, values: torch.Tensor,
+                   j: int) -> torch.Tensor:
+    """Self-attention of token j, x (B, d), over tokens 0..j -> the attention block's output (B, d), as
+    ``layer.self_attn`` computes it under the causal mask. Writes token j's key and value into the
+    preallocated caches ``keys``/``values`` (B, H, L, d/H), which already hold tokens 0..j-1."""
+    attn = layer.self_attn
+    B, d = x.shape
+    H = attn.num_heads
+    q, k, v = F.linear(x, attn.in_proj_weight, attn.in_proj_bias).view(B, 3, H, d // H).unbind(1)  # (B, H, d/H) each
+    keys[:, :, j], values[:, :, j] = k, v
+    y = F.scaled_dot_product_attention(q.unsqueeze(2), keys[:, :, : j + 1], values[:, :, : j + 1])  # (B, H, 1, d/H)
+    return attn.out_proj(y.reshape(B, d))
