@@ -218,3 +218,20 @@ def bench_storage(
     cfg = resolve(StorageConfig, config, sets, {"codecs": _names(codecs, "--codecs"), "episodes": episodes, "seed": seed})
     rows, summary = run_storage(cfg, log=lambda s: typer.echo(s, err=True))
     _out({"bench": "storage", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
+@bench_app.command("speed", cls=LegacyCommand)
+def bench_speed(
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads (default: every head)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Milliseconds per decision and per env step, parameters, FLOPs and the ratio to this machine's FLOP
+    bound for every head (and LeRobot's diffusion and ACT where its environment exists), with the speed
+    targets' PASS/FAIL lines (settings: ilkit.bench.speed.SpeedConfig)."""
+    from ilkit.bench.speed import SpeedConfig, render_text, run_speed
+
+    cfg = resolve(SpeedConfig, config, sets, {"heads": _names(heads, "--heads")})
+    rows, summary = run_speed(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "speed", "rows": rows, **summary}, json_out, render_text(rows, summary))
