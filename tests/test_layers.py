@@ -2,9 +2,9 @@
 
 Layers, bottom to top (``docs``: data flows one way)::
 
-    ilkit (the root package: version only), errors
+    ilkit (the root package: version only), errors, registration (Gymnasium ids as strings)
     -> data, config -> envs -> execute -> policies -> rollout -> collect -> algos -> eval -> bench
-    -> demo, cli, cli_common, cli_bench
+    -> demo, cli, cli_common, cli_bench, cli_interop
 
 Every module under ``src/ilkit`` is parsed with ``ast``: ``import``/``from ... import`` statements at any
 depth (inside functions too, and under ``if TYPE_CHECKING``) and ``importlib.import_module("...")`` calls
@@ -26,7 +26,7 @@ import ilkit
 
 SRC = Path(ilkit.__file__).resolve().parent
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("ilkit", "errors"),
+    ("ilkit", "errors", "registration"),
     ("data", "config"),
     ("envs",),
     ("execute",),
@@ -36,7 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("algos",),
     ("eval",),
     ("bench",),
-    ("demo", "cli", "cli_common", "cli_bench"),
+    ("demo", "cli", "cli_common", "cli_bench", "cli_interop"),
 )
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 

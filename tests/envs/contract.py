@@ -16,7 +16,7 @@ def check_adapter(name: str, **kwargs) -> gym.Env:
     env = make_env(name, **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # check_env's advice (wrapped env, infinite bounds) is not a failure
-        # Render and close checks rebuild the env from its Gymnasium spec (not our wrapper): checked elsewhere.
+        # The render and close checks rebuild the env from its spec: tests/envs/test_check_env.py runs them.
         check_env(env, skip_render_check=True, skip_close_check=True)
     assert isinstance(env.observation_space, gym.spaces.Box)
     assert isinstance(env.action_space, (gym.spaces.Box, gym.spaces.Discrete))

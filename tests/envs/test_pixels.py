@@ -43,7 +43,7 @@ def test_space_observations_and_seeding(name, kwargs, state_shape, image_shape, 
     if not name.startswith("metaworld"):  # check_env's resets and steps are slow with MuJoCo; the rest is below
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            check_env(env if name == "pusht" else env.unwrapped, skip_render_check=True, skip_close_check=True)
+            check_env(env, skip_render_check=True, skip_close_check=True)  # those two: tests/envs/test_check_env.py
     a, info = env.reset(seed=11)
     assert not info.get("is_success", False) and space.contains(a)  # track says it at the end only
     assert a[STATE].dtype == np.float32 and a[IMAGE].dtype == np.uint8 and a[IMAGE].flags.c_contiguous

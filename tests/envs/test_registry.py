@@ -1,4 +1,4 @@
-"""The env registry: built-in Gymnasium ids are there wherever an env is made, and only there."""
+"""The env registry: ilkit's Gymnasium ids are there wherever an env is made (and after ``import ilkit``)."""
 
 import os
 import subprocess
@@ -18,13 +18,10 @@ def run_fresh(code: str) -> str:
     "from ilkit.envs.registry import make_env; print(make_env('fork').spec.id)",
     "import gymnasium as gym, ilkit.envs; print(gym.make('ilkit/Fork-v0').spec.id)",
     "import gymnasium as gym; print(gym.make('ilkit.envs:ilkit/Fork-v0').spec.id)",
+    "import ilkit, gymnasium as gym; print(gym.make('ilkit/Fork-v0').spec.id)",  # more in tests/test_registration.py
 ])
 def test_fork_is_registered_on_every_path_that_makes_it(code):
     assert run_fresh(code) == "ilkit/Fork-v0"
-
-
-def test_import_ilkit_alone_registers_nothing():
-    assert run_fresh("import gymnasium as gym, ilkit; print('ilkit/Fork-v0' in gym.registry)") == "False"
 
 
 def test_register_envs_is_idempotent_and_keeps_the_step_limits():

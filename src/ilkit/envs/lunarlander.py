@@ -14,19 +14,23 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ilkit.envs.adapter import Adapter
 from ilkit.envs.optional import require
 from ilkit.errors import IlkitError
 
 SOLVED_RETURN = 200.0
 
 
-class LunarLanderEnv(gym.Wrapper):
+class LunarLanderEnv(Adapter):
     """LunarLander with ``info['is_success']`` = (return so far >= 200) and float32 observations."""
+
+    gym_id = "ilkit/LunarLander-v0"
 
     def __init__(self, continuous: bool = False, render_mode: str | None = None, **kwargs: Any) -> None:
         name = "lunarlander-continuous" if continuous else "lunarlander"
         require("Box2D", "box2d", name)
-        super().__init__(gym.make("LunarLander-v3", continuous=bool(continuous), render_mode=render_mode, **kwargs))
+        super().__init__(gym.make("LunarLander-v3", continuous=bool(continuous), render_mode=render_mode, **kwargs),
+                         continuous=continuous, render_mode=render_mode, **kwargs)
         self.continuous = bool(continuous)
         self._return = 0.0
 

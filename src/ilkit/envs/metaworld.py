@@ -47,6 +47,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ilkit.envs.adapter import Adapter
 from ilkit.envs.experts import expert_state, flat_state
 from ilkit.envs.optional import require
 from ilkit.envs.registry import EnvSpec
@@ -101,8 +102,10 @@ def _find_wrapper(env: gym.Env, name: str) -> gym.Env:
     return env
 
 
-class MetaWorldEnv(gym.Wrapper):
+class MetaWorldEnv(Adapter):
     """One Meta-World task with reproducible per-seed placements and ``info['is_success']``."""
+
+    gym_id = "ilkit/MetaWorld-v0"
 
     def __init__(self, task: str, render_mode: str | None = None, end_on_success: bool = True,
                  max_steps: int = MAX_STEPS, camera: str = CAMERA, size: int = RENDER_SIZE, obs: str = "full",
@@ -120,7 +123,8 @@ class MetaWorldEnv(gym.Wrapper):
             env = gym.make("Meta-World/MT1", env_name=task, seed=0, num_goals=1, render_mode=render_mode, camera_name=camera,
                            width=size, height=size, terminate_on_success=bool(end_on_success),
                            max_episode_steps=int(max_steps), disable_env_checker=True)
-        super().__init__(env)
+        super().__init__(env, task=task, render_mode=render_mode, end_on_success=end_on_success, max_steps=max_steps,
+                         camera=camera, size=size, obs=obs, image_size=image_size)
         self.task = task
         self.end_on_success = bool(end_on_success)
         self.relative = obs == "relative"

@@ -23,6 +23,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ilkit.envs.adapter import Adapter
 from ilkit.envs.optional import require
 from ilkit.envs.render import PERSON_MODES, person_view
 from ilkit.envs.spaces import IMAGE, STATE, check_last_obs, check_obs_type, pixel_space
@@ -32,9 +33,11 @@ RENDER_SIZE = 256
 IMAGE_SIZE = 96  # gym-pusht's own observation size (diffusion policy's PushT image task)
 
 
-class PushTEnv(gym.Wrapper):
+class PushTEnv(Adapter):
     """gym-pusht's PushT-v0 with float32 observations (``obs="state"``) or pixel dicts (``obs="pixels"``), and
     ``coverage`` from the first step."""
+
+    gym_id = "ilkit/PushT-v0"
 
     def __init__(self, render_mode: str | None = None, size: int = RENDER_SIZE, obs: str = "state",
                  image_size: int = IMAGE_SIZE, person: str = "none", **kwargs: Any) -> None:
@@ -57,8 +60,10 @@ class PushTEnv(gym.Wrapper):
                        render_mode="rgb_array" if self.pixels else render_mode, visualization_width=size,
                        visualization_height=size, observation_width=image_size, observation_height=image_size,
                        disable_env_checker=True, **kwargs)
-        super().__init__(env)
+        super().__init__(env, render_mode=render_mode, size=size, obs=obs, image_size=image_size, person=person, **kwargs)
         self._render_mode = render_mode
+        if self.pixels:  # pixel observations are drawn offscreen: no window
+            self.metadata = {**env.metadata, "render_modes": ["rgb_array"]}
         space = env.observation_space
         if self.pixels:
             self.observation_space = pixel_space(space["agent_pos"], image_size, image_size)
