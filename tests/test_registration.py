@@ -1,4 +1,5 @@
-"""``import ilkit`` registers the Gymnasium ids without loading Gymnasium or any env, in either import order."""
+"""``import ilkit`` registers the Gymnasium ids without loading Gymnasium or any env, in either import order;
+the lazy API names (PEP 562) load their modules on first use only."""
 
 import os
 import subprocess
@@ -46,3 +47,15 @@ def test_every_entry_point_names_an_env_class(gym_id):
     creator = load_env_creator(gym.spec(gym_id).entry_point)  # imports the module, not its optional package
     assert isinstance(creator, type) and issubclass(creator, gym.Env)
 
+
+def test_api_names_load_on_first_use_only():
+    lines = run_fresh("import sys, ilkit\n"
+                      "print('torch' in sys.modules, sorted(set(ilkit.__all__) - set(dir(ilkit))))\n"
+                      "ilkit.train\n"
+                      "print('torch' in sys.modules, ilkit.collect.__name__, ilkit.Dataset.__module__, callable(ilkit.collect.collect))\n")
+    assert lines == ["False", "[]", "True", "ilkit.collect", "ilkit.data.dataset", "True"]
+    import ilkit
+
+    assert {"collect", "Dataset", "train", "evaluate", "dagger", "load_policy"} <= set(ilkit.__all__)
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        ilkit.nonsense  # noqa: B018

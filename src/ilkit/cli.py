@@ -173,25 +173,13 @@ def train(
     json_out: bool = JsonOut,
 ) -> None:
     """Train a behaviour-cloning policy (or an ensemble) on a dataset (settings: ilkit.algos.bc.BCConfig)."""
-    from dataclasses import asdict
-
-    from ilkit.algos import train_ensemble, train_on_dataset
-    from ilkit.algos.bc import BCConfig, check_settings
-    from ilkit.config import save
-    from ilkit.data import Dataset
+    from ilkit.algos.bc import BCConfig
+    from ilkit.api import train as run_train
 
     cfg = resolve(BCConfig, config, sets, {"policy.head": policy, "policy.chunk": chunk, "train.steps": steps, "train.seed": seed,
                                            "policy.execute": execute})
+    _, res = run_train(dataset, out, config=cfg)
     p = cfg.policy
-    check_settings(p.head, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth, head_kwargs=p.head_kwargs)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):  # never mix a new run with old files
-        raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: choose another --out or remove it")
-    shape = {k: v for k, v in asdict(p).items() if k != "head"}
-    if cfg.ensemble.members > 1:
-        _, res = train_ensemble(Dataset(dataset), p.head, cfg.train, cfg.ensemble.members, out, combine=cfg.ensemble.combine, **shape)
-    else:
-        _, res = train_on_dataset(Dataset(dataset), p.head, cfg.train, out, **shape)
-    save(cfg, out / "train.json")
     obj = {"run": str(out), "policy": p.head, "steps": cfg.train.steps, "final_loss": res.losses[-1], "ensemble": cfg.ensemble.members,
            "train_seconds": res.seconds, "samples_per_s": res.samples_per_second}
     _out(obj, json_out, f"trained {p.head} for {cfg.train.steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
@@ -214,8 +202,8 @@ def eval_cmd(
     json_out: bool = JsonOut,
 ) -> None:
     """Evaluate a policy (or the expert) on seeded episodes (settings: ilkit.eval.evaluate.EvalConfig)."""
+    from ilkit.api import evaluate
     from ilkit.envs.registry import parse_env_kwargs
-    from ilkit.eval import evaluate_expert, evaluate_policy
     from ilkit.eval.evaluate import EvalConfig
     from ilkit.eval.report import failed_line, table
 
@@ -223,38 +211,16 @@ def eval_cmd(
                                              "num_envs": num_envs, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
     check_plot_path(plot)
     render = cfg.video_episodes if video else 0
-    parallel, env, kwargs = cfg.num_envs > 1, cfg.env, cfg.env_kwargs
-    if cfg.expert is not None:
-        if run is not None:
-            raise IlkitError("give either a RUN directory or --expert, not both")
-        if env is None:
-            raise IlkitError("--expert needs --env ENV")
-        if cfg.execute is not None:
-            raise IlkitError("--execute applies to policies; an expert acts one step at a time")
-        if cfg.deterministic or cfg.inference_steps is not None or cfg.temperature is not None:
-            raise IlkitError("deterministic, inference_steps and temperature apply to policies, not to --expert")
-        report, results = evaluate_expert(env, cfg.episodes, seed=cfg.seed, expert=cfg.expert, num_envs=cfg.num_envs,
-                                          render_episodes=render, env_kwargs=kwargs, parallel=parallel)
-    else:
-        if run is None:
-            raise IlkitError("give a RUN directory (from ilkit train) or --expert scripted --env ENV")
-        from ilkit.policies import load_policy
-        from ilkit.policies.checkpoint import read_config
-
-        pol = load_policy(run)
-        pol.set_inference(deterministic=cfg.deterministic or None, steps=cfg.inference_steps, temperature=cfg.temperature)
-        trained_on = read_config(run).get("dataset", {})
-        if env is None:  # the training env, under the options its demos were collected with (--env-kwargs adds/overrides)
-            env = trained_on.get("env_id")
-            kwargs = {**(trained_on.get("env_kwargs") or {}), **kwargs}
-        if env is None:
-            raise IlkitError(f"run {run}: no training env recorded; pass --env ENV")
-        report, results = evaluate_policy(pol, env, cfg.episodes, seed=cfg.seed, execute=cfg.execute, num_envs=cfg.num_envs,
-                                          render_episodes=render, env_kwargs=kwargs, parallel=parallel)
+    report, results = evaluate(run, config=cfg, render_episodes=render)
+    env = report.env
     if video:
         from ilkit.envs.registry import make_env
         from ilkit.eval.video import save_video
+        from ilkit.policies.checkpoint import read_config
 
+        kwargs = cfg.env_kwargs  # a policy on its training env: under the options its demos were collected with
+        if run is not None and cfg.env is None:
+            kwargs = {**(read_config(run).get("dataset", {}).get("env_kwargs") or {}), **kwargs}
         fps = make_env(env, **kwargs).metadata.get("render_fps", 10)
         save_video([r.frames for r in results[:render]], video, fps=fps)
     if plot:
@@ -331,6 +297,7 @@ def dagger(
     root = str(run.root)
     stopped = "" if run.stopped is None else f"\nthe operator stopped the run: {run.stopped}; ilkit dagger --resume {root} continues"
     _out({"run": root, "rounds": rows, "stopped": run.stopped}, json_out, (table(rows, cols) if rows else "") + stopped)
+
 
 
 @dataclass

@@ -1,0 +1,123 @@
+"""The Python API behind ``import ilkit``: train, evaluate, dagger (and, re-exported by ``ilkit``, the
+``ilkit.collect`` package, ``Dataset`` and ``load_policy``). The commands ``ilkit train``, ``ilkit eval`` and
+``ilkit dagger`` are these functions plus flag parsing and printing.
+
+Each function takes its command's config object (``config=``; default: the command's defaults) and keyword
+``settings`` on top of it, named as the config's fields. Nested parts are reached by their fields' own names
+(``chunk=8`` sets ``policy.chunk``, ``batch_size=64`` sets ``train.batch_size``; a field of the top level
+wins, so ``seed`` is DAgger's own seed), ``policy="mdn"`` names the head, and a whole part may be given as a
+mapping or a config object (``gate={"kind": "auto"}``). An unknown name or a bad value is a one-line
+``IlkitError`` naming it, as a bad ``--set`` is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, fields, is_dataclass
+from pathlib import Path
+from typing import Any, Callable, TypeVar
+
+from ilkit.algos.bc import BCConfig, EnsembleConfig, TrainConfig, TrainResult, check_settings, train_ensemble, train_on_dataset
+from ilkit.algos.dagger import DaggerConfig, DaggerRun
+from ilkit.config import from_dict, save, set_path, to_dict
+from ilkit.data import Dataset
+from ilkit.errors import IlkitError
+from ilkit.eval.evaluate import EvalConfig, EvalReport, evaluate_expert, evaluate_policy
+from ilkit.policies import Ensemble, Policy, PolicySpec, load_policy
+from ilkit.policies.checkpoint import read_config
+from ilkit.rollout.runner import EpisodeResult
+
+T = TypeVar("T")
+
+
+def configure(cls: type[T], config: T | None, settings: dict[str, Any], where: str,
+              parts: dict[str, type] | None = None) -> T:
+    """``config`` (default ``cls()``) with ``settings`` applied as the module docstring says, validated once."""
+    data = to_dict(config if config is not None else cls())
+    top = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    for key, value in settings.items():
+        if is_dataclass(value) and not isinstance(value, type):
+            value = to_dict(value)
+        if key == "policy" and isinstance(value, str):
+            key = "policy.head"
+        elif key not in top:
+            part = next((name for name, c in (parts or {}).items() if key in {f.name for f in fields(c)}), None)  # type: ignore[arg-type]
+            key = f"{part}.{key}" if part else key  # no part: from_dict names the unknown key
+        set_path(data, key, value)
+    return from_dict(cls, data, where)
+
+
+def train(dataset: str | Path | Dataset, out: str | Path | None = None, *, config: BCConfig | None = None,
+          **settings: Any) -> tuple[Policy | Ensemble, TrainResult]:
+    """Behaviour cloning on ``dataset`` (``ilkit train``): returns the trained policy (an ``Ensemble`` with
+    ``members`` > 1) and its ``TrainResult``. With ``out`` (a new or empty directory) the run is saved there:
+    the checkpoint, metrics.csv and train.json (the resolved ``BCConfig``), as ``ilkit train --out`` saves it.
+    ``settings``: fields of ``BCConfig``'s parts, e.g. ``policy="mdn", chunk=8, steps=500, batch_size=64``."""
+    cfg = configure(BCConfig, config, settings, "ilkit.train",
+                    {"policy": PolicySpec, "train": TrainConfig, "ensemble": EnsembleConfig})
+    p = cfg.policy
+    check_settings(p.head, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth,
+                   head_kwargs=p.head_kwargs)
+    if out is not None:
+        out = Path(out)
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):  # never mix a new run with old files
+            raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: "
+                             f"choose another --out or remove it")
+    ds = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
+    shape = {k: v for k, v in asdict(p).items() if k != "head"}
+    if cfg.ensemble.members > 1:
+        policy, result = train_ensemble(ds, p.head, cfg.train, cfg.ensemble.members, out, combine=cfg.ensemble.combine, **shape)
+    else:
+        policy, result = train_on_dataset(ds, p.head, cfg.train, out, **shape)
+    if out is not None:
+        save(cfg, out / "train.json")
+    return policy, result
+
+
+def evaluate(policy: str | Path | Policy | Ensemble | None = None, env: str | None = None, *,
+             config: EvalConfig | None = None, render_episodes: int = 0,
+             **settings: Any) -> tuple[EvalReport, list[EpisodeResult]]:
+    """Seeded evaluation (``ilkit eval``) of ``policy`` (a run directory or a loaded policy) or, with
+    ``expert="scripted"`` and no policy, of ``env``'s expert. ``env`` defaults to a run's training env under
+    the options its demos were collected with (``env_kwargs`` adds to them). Returns the report and the
+    episodes (``EpisodeResult``; the first ``render_episodes`` carry their rgb frames).
+    ``settings``: ``EvalConfig`` fields, e.g. ``episodes=20, seed=1000, execute="receding:4"``."""
+    cfg = configure(EvalConfig, config, {**settings, **({"env": env} if env is not None else {})}, "ilkit.evaluate")
+    env, kwargs, parallel = cfg.env, cfg.env_kwargs, cfg.num_envs > 1
+    if cfg.expert is not None:
+        if policy is not None:
+            raise IlkitError("give either a RUN directory or --expert, not both")
+        if env is None:
+            raise IlkitError("--expert needs --env ENV")
+        if cfg.execute is not None:
+            raise IlkitError("--execute applies to policies; an expert acts one step at a time")
+        if cfg.deterministic or cfg.inference_steps is not None or cfg.temperature is not None:
+            raise IlkitError("deterministic, inference_steps and temperature apply to policies, not to --expert")
+        return evaluate_expert(env, cfg.episodes, seed=cfg.seed, expert=cfg.expert, num_envs=cfg.num_envs,
+                               render_episodes=render_episodes, env_kwargs=kwargs, parallel=parallel)
+    if policy is None:
+        raise IlkitError("give a RUN directory (from ilkit train) or --expert scripted --env ENV")
+    trained_on: dict[str, Any] = {}
+    where = "the policy"
+    if isinstance(policy, (str, Path)):
+        where, trained_on = f"run {policy}", read_config(policy).get("dataset") or {}
+        policy = load_policy(policy)
+    policy.set_inference(deterministic=cfg.deterministic or None, steps=cfg.inference_steps, temperature=cfg.temperature)
+    if env is None:  # the training env, under the options its demos were collected with (env_kwargs adds/overrides)
+        env = trained_on.get("env_id")
+        kwargs = {**(trained_on.get("env_kwargs") or {}), **kwargs}
+    if env is None:
+        raise IlkitError(f"{where}: no training env recorded; pass --env ENV")
+    return evaluate_policy(policy, env, cfg.episodes, seed=cfg.seed, execute=cfg.execute, num_envs=cfg.num_envs,
+                           render_episodes=render_episodes, env_kwargs=kwargs, parallel=parallel)
+
+
+def dagger(env: str, out: str | Path, *, config: DaggerConfig | None = None,
+           progress: Callable[[dict[str, Any]], None] | None = None, **settings: Any) -> list[dict[str, Any]]:
+    """A new DAgger / HG-DAgger run (``ilkit dagger``) on ``env`` in directory ``out``: returns one row per
+    round (success, labels, disagreement, ...); ``progress`` is called with each row as its round ends. The
+    run (config, buffers, each round's policy) is saved in ``out``; ``DaggerRun.resume(out)`` continues it.
+    ``settings``: ``DaggerConfig`` fields, e.g. ``rounds=3, demos=10, policy="mdn", gate={"kind": "auto"}``."""
+    cfg = configure(DaggerConfig, config, {**settings, "env": env}, "ilkit.dagger", {"policy": PolicySpec, "train": TrainConfig})
+    if (Path(out) / "dagger.json").exists():
+        raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
+    return DaggerRun(cfg, out).run(progress=progress)
