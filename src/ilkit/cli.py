@@ -300,6 +300,26 @@ def dagger(
 
 
 
+@app.command(cls=LegacyCommand)
+def report(
+    path: Path = typer.Argument(..., help="A run directory (from ilkit train) or a bench results .json file."),
+    out: Optional[Path] = typer.Option(None, "--out", help="The .html page to write (default RUN/report.html, or the JSON's name with .html)."),
+    episodes: int = typer.Option(10, "--episodes", help="A run: evaluation episodes made for the page (0: no evaluation)."),
+    seed: int = typer.Option(1000, "--seed", help="A run: episode i uses env seed seed+i (the expert too)."),
+    videos: int = typer.Option(2, "--videos", help="A run: GIFs of the first episodes."),
+    failed_videos: int = typer.Option(3, "--failed-videos", help="A run: GIFs of the first failed episodes."),
+    env_kwargs: Optional[list[str]] = EnvKwargs,
+    json_out: bool = JsonOut,
+) -> None:
+    """Write one self-contained HTML page for a run (config, curves, evaluation, GIFs, actions) or a bench's results."""
+    from ilkit.envs.registry import parse_env_kwargs
+    from ilkit.eval.report_html import write_report
+
+    target = write_report(path, out, episodes=episodes, seed=seed, videos=videos, failed_videos=failed_videos,
+                          env_kwargs=parse_env_kwargs(env_kwargs))
+    size = target.stat().st_size
+    _out({"report": str(target), "bytes": size}, json_out, f"wrote {target} ({size / 1024:.0f} KiB)")
+
 @dataclass
 class DemoConfig:
     """``ilkit demo``'s settings: Fork demos -> MSE and MDN -> both evaluated against the expert."""
