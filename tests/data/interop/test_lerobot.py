@@ -81,7 +81,9 @@ def test_v21_layout_is_lerobots(tmp_path):
     assert (tmp_path / "lr/meta/tasks.jsonl").read_text() == '{"task_index": 0, "task": "fork"}\n'
     stats = [json.loads(x) for x in (tmp_path / "lr/meta/episodes_stats.jsonl").read_text().splitlines()]
     image = np.asarray(src.load_episode(1).extra[IMAGE], np.float64)
-    assert np.allclose(np.array(stats[1]["stats"][IMAGE]["mean"]).reshape(3), image.mean((0, 1, 2)) / 255)
+    for key, exact in (("mean", image.mean((0, 1, 2))), ("std", image.std((0, 1, 2))), ("min", image.min((0, 1, 2))),
+                       ("max", image.max((0, 1, 2)))):
+        assert np.allclose(np.array(stats[1]["stats"][IMAGE][key]).reshape(3), exact / 255), key
     assert stats[1]["stats"][IMAGE]["count"] == [7] and np.array(stats[1]["stats"][IMAGE]["max"]).shape == (3, 1, 1)
     table = pq.read_table(tmp_path / "lr/data/chunk-000/episode_000001.parquet")
     assert table.column_names == list(info["features"])  # one column per feature, in order
@@ -272,3 +274,12 @@ def test_the_export_and_import_commands(tmp_path):
     assert_same(src, Dataset(tmp_path / "back"))
     res = CliRunner().invoke(app, ["import", "lerobot", str(tmp_path / "nothing"), "--out", str(tmp_path / "b2")])
     assert isinstance(res.exception, IlkitError) and "no such folder" in str(res.exception)
+
+
+@pytest.mark.parametrize("dtype, message", [("video", "is stored as video; ilkit imports LeRobot image features, not videos"),
+                                            ("string", "feature dtype 'string' is not one of")])
+def test_features_ilkit_cannot_hold_are_named(exported, dtype, message):
+    info = json.loads((exported / "meta/info.json").read_text())
+    info["features"]["observation.images.side"] = {"dtype": dtype, "shape": [6, 8, 3] if dtype == "video" else [1], "names": None}
+    (exported / "meta/info.json").write_text(json.dumps(info))
+    expect_error(exported, rf"meta/info.json: feature 'observation.images.side'.*{message}")

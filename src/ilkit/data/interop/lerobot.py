@@ -193,12 +193,26 @@ def _episode_stats(values: dict[str, np.ndarray], features: dict[str, dict[str, 
     out: Stats = {}
     for name, spec in features.items():
         arr = values[name]
-        x = arr.reshape(-1, arr.shape[-1]) if spec["dtype"] == "image" else arr.reshape(len(arr), -1)
-        s = {"min": x.min(0), "max": x.max(0), "mean": x.mean(0, dtype=np.float64), "std": x.std(0, dtype=np.float64)}
         if spec["dtype"] == "image":
-            s = {k: v.reshape(-1, 1, 1) / 255.0 for k, v in s.items()}
-        out[name] = s | {"count": np.array([len(arr)])}
+            out[name] = {k: v.reshape(-1, 1, 1) / 255.0 for k, v in _pixel_stats(arr).items()}
+        else:
+            x = arr.reshape(len(arr), -1)
+            out[name] = {"min": x.min(0), "max": x.max(0), "mean": x.mean(0, dtype=np.float64), "std": x.std(0, dtype=np.float64)}
+        out[name]["count"] = np.array([len(arr)])
     return out
+
+
+def _pixel_stats(frames: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-channel min, max, mean, std of (T, H, W, C) uint8 frames, exact, from each channel's histogram of
+    the 256 values (one pass over the pixels, no float copy of them)."""
+    rows = np.moveaxis(frames, -1, 0).reshape(frames.shape[-1], -1)
+    hist = np.stack([np.bincount(r, minlength=256) for r in rows]).astype(np.float64)  # (C, 256)
+    v = np.arange(256, dtype=np.float64)
+    n = hist.sum(1)
+    mean = hist @ v / n
+    var = hist @ (v * v) / n - mean**2
+    seen = hist > 0
+    return {"min": seen.argmax(1), "max": 255 - seen[:, ::-1].argmax(1), "mean": mean, "std": np.sqrt(np.maximum(var, 0))}
 
 
 def aggregate_stats(per_episode: list[Stats]) -> Stats:
