@@ -203,6 +203,7 @@ def eval_cmd(
     num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs run in parallel, one process each (default 1: in this process)."),
     video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes (video_episodes, default 3) as .mp4 or .gif."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
+    shift: bool = typer.Option(False, "--shift", help="Distance of visited states to the demonstrations: out-of-support fraction, first exit step (--set shift_plot=FILE.png draws it)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
@@ -215,11 +216,19 @@ def eval_cmd(
     from ilkit.eval.report import failed_line, table
 
     cfg = resolve(EvalConfig, config, sets, {"env": env, "expert": expert, "episodes": episodes, "seed": seed, "execute": execute,
-                                             "num_envs": num_envs, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
+                                             "num_envs": num_envs, "env_kwargs": parse_env_kwargs(env_kwargs) or None,
+                                             "shift": shift or None})
     check_plot_path(plot)
+    check_plot_path(Path(cfg.shift_plot) if cfg.shift_plot else None, "shift_plot")
     render = cfg.video_episodes if video else 0
+    if cfg.shift and (cfg.expert is not None or run is None):
+        raise IlkitError("--shift measures a policy against its demonstrations: give a RUN directory, not --expert")
     report, results = evaluate(run, config=cfg, render_episodes=render)
     env = report.env
+    if cfg.shift:
+        from ilkit.policies.checkpoint import read_config
+
+        _shift(report, results, read_config(run).get("dataset", {}), cfg.shift_plot)
     if video:
         from ilkit.envs.registry import make_env
         from ilkit.eval.video import save_video
@@ -238,8 +247,52 @@ def eval_cmd(
         save_fork_rollouts({report.agent: results}, plot)
     row = report.to_json()
     cols = ["env", "agent", "episodes", "success_rate", "mean_return", "mean_length"]
-    cols += [c for c in ("collision_rate", "final_coverage", "left_fraction", "right_fraction", "execute", "queries_per_episode", "ms_per_step") if row.get(c) is not None]
+    cols += [c for c in ("collision_rate", "final_coverage", "left_fraction", "right_fraction", "execute", "queries_per_episode", "ms_per_step",
+                         "out_of_support_fraction", "first_exit_step_median") if row.get(c) is not None]
     _out(row, json_out, table([row], cols) + failed_line(report.failed_seeds, report.episodes))
+
+
+def _shift(report, results, trained_on: dict, plot: str | None) -> None:
+    """Adds ``--shift``'s figures (``ilkit.eval.shift``) to ``report.extra``, against the run's own dataset."""
+    from dataclasses import asdict
+
+    from ilkit.data import Dataset
+    from ilkit.data.support import Support
+    from ilkit.eval.shift import save_shift_plot, shift_report
+
+    if not trained_on.get("path") or not Path(trained_on["path"]).is_dir():
+        raise IlkitError(f"--shift needs the run's training dataset, which is not at {trained_on.get('path')!r}")
+    support = Support.from_dataset(Dataset(trained_on["path"]))
+    shift_rep, dists = shift_report(support, results)
+    report.extra.update({k: v for k, v in asdict(shift_rep).items() if k != "per_episode"})
+    if plot:
+        report.extra["shift_plot"] = save_shift_plot(dists, results, support.threshold, plot)
+
+
+@app.command(cls=LegacyCommand)
+def diagnose(
+    dataset: Path = typer.Argument(..., help="Dataset directory."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Save the most multimodal states' action clouds (.png)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Does this data need an expressive head? How multimodal the actions are given the state
+    (settings: ilkit.eval.diagnose.DiagnoseConfig)."""
+    from dataclasses import asdict
+
+    from ilkit.data import Dataset
+    from ilkit.eval.diagnose import DiagnoseConfig, diagnose_dataset
+
+    cfg = resolve(DiagnoseConfig, config, sets, {})
+    check_plot_path(plot)
+    d = diagnose_dataset(Dataset(dataset), cfg, log=None if json_out else lambda m: typer.echo(m, err=True),
+                         plot=str(plot) if plot else None)
+    where = "".join(f"\n  episode {t['episode']} step {t['step']}: {t['modes']:.2f} modes, weights {t['weights']}" for t in d.top[:5])
+    text = (f"{dataset}: {d.episodes} episodes, {d.states} states read; multimodal fraction {d.multimodal_fraction:.3f}, "
+            f"modes q50/q90/q99 {d.modes_quantiles['q50']:.2f}/{d.modes_quantiles['q90']:.2f}/{d.modes_quantiles['q99']:.2f}"
+            + (f"\nmost multimodal:{where}" if where else "") + f"\n{d.recommendation}" + (f"\nfigure: {plot}" if plot else ""))
+    _out({**asdict(d), "plot": str(plot) if plot else None}, json_out, text)
 
 
 @app.command(cls=LegacyCommand)

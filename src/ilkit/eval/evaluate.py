@@ -38,6 +38,10 @@ class EvalConfig:
     """Softmax temperature of categorical/ar draws (no retraining)."""
     video_episodes: int = 3
     """Episodes saved with ``--video``."""
+    shift: bool = False
+    """Measure covariate shift against the policy's demonstrations (``ilkit.eval.shift``)."""
+    shift_plot: str | None = None
+    """With ``shift``: save distance-to-demonstrations against time here (.png)."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

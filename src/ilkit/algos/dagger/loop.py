@@ -53,6 +53,7 @@ from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl
 from ilkit.data.lock import holding
 from ilkit.data.schema import ACTION, OBS
 from ilkit.data.samplers import make_sampler
+from ilkit.data.support import Support
 from ilkit.envs.registry import env_spec, make_env, make_expert
 from ilkit.errors import IlkitError
 from ilkit.algos.dagger.agents import GatedAgent, MixtureAgent
@@ -258,18 +259,22 @@ class DaggerRun:
         env = make_env(self.cfg.env, render_mode="rgb_array" if self.human else None, **self.cfg.env_kwargs)
         return env if self.cfg.rollout_steps is None else gym.wrappers.TimeLimit(env, self.cfg.rollout_steps)
 
-    def evaluate(self, policy: Policy) -> dict[str, float | None]:
+    def evaluate(self, policy: Policy, support: Support | None = None) -> dict[str, float | None]:
         """The learner alone on the eval seeds, with the scripted expert watching (labels only, never acting);
-        never the person. Without a scripted expert (a human run on an env without one) the disagreement is None."""
+        never the person. Without a scripted expert (a human run on an env without one) the disagreement is None.
+        ``support``: the round's training data, against which ``out_of_support_fraction`` is measured."""
         cfg = self.cfg
         res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
                            list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
+        shift = None
+        if support is not None:
+            shift = float(np.mean(np.concatenate([support.distance(r.obs) for r in res]) > support.threshold))
         disagreement = None
         if self.has_expert:
             dev = np.concatenate([action_deviations(r.extras["learner_action"], r.extras["expert_action"], self.discrete) for r in res])
             disagreement = float(np.mean(dev > cfg.tau))
         return {"success_rate": float(np.mean([r.success for r in res])), "mean_return": float(np.mean([r.total_return for r in res])),
-                "disagreement": disagreement}
+                "disagreement": disagreement, "out_of_support_fraction": shift}
 
     # ---- the loop ----
     def run(self, progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
@@ -344,9 +349,12 @@ class DaggerRun:
                     self.supervisor.note(f"round {r}: {self.supervisor.takeovers_round} take-overs; training...")
                 data = self.training_steps(demos, corr, roll, r)
                 policy = self.fit(data, prev, r)
-            ev = self.evaluate(policy)
+            known = data if data is not None else self.training_steps(demos, corr, roll, r)
+            support = Support.fit(known.obs, known.episode) if len(set(known.episode.tolist())) > 1 else None
+            ev = self.evaluate(policy, support)
             if cfg.train_seeds > 1 and data is not None:
-                ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j)) for j in range(1, cfg.train_seeds)])
+                ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j), support)
+                                              for j in range(1, cfg.train_seeds)])
             corrections = sum(t["labels"] for t in self.committed(roll, r))
             steps_r = sum(t["steps"] for t in round_stats)
             # a person's device reads at learner-driven steps are no labels: no rollout disagreement for them
