@@ -4,7 +4,7 @@
 # ilkit bench visuomotor --config configs/bench/person-in-view.yaml --json
 env: fork
 demos: 100
-heads: [mdn]
+heads: [flow]
 conditions:
   - {name: clean, demo_env_kwargs: {obs: pixels, image_size: 48}}
   - name: hand

@@ -6,14 +6,14 @@ demos: 100
 heads: [mse, diffusion, flow]
 conditions:
   - name: state
-    train: {batch_size: 256}
+    train: {steps: 3000, batch_size: 256}
   - name: pixels
     demo_env_kwargs: {obs: pixels, image_size: 48}
     policy: {crop: [44, 44]}
-    train: {steps: 3000}
+    train: {steps: 2000}
 policy: {n_obs: 2, chunk: 16, execute: "receding:8", hidden: 256, depth: 3, encoder: conv, image_features: 64}
-train: {steps: 6000, batch_size: 64}
-episodes: 50
+train: {steps: 3000, batch_size: 64}
+episodes: 30
 num_envs: 10
 seed: 0
 out: runs/bench-pusht
