@@ -24,6 +24,14 @@ def _names(text: Optional[str], option: str) -> Optional[list[str]]:
     return list(parse_list(text, str, option)) if text else None
 
 
+def _check_envs(names: Optional[list[str]]) -> None:
+    """Unknown env names fail now, before bench.json is written or the first env's work starts."""
+    from ilkit.envs.registry import env_spec
+
+    for name in names or []:
+        env_spec(name)
+
+
 @bench_app.command("chunking", cls=LegacyCommand)
 def bench_chunking(
     envs: Optional[str] = typer.Option(None, "--envs", help="Comma-separated ENV names (default: fork, plus metaworld/reach-v3 where it resolves)."),
@@ -42,11 +50,7 @@ def bench_chunking(
 
     cfg = resolve(ChunkingConfig, config, sets, {"envs": _names(envs, "--envs"), "policy": policy, "episodes": episodes, "seed": seed,
                                                  "out": str(out) if out else None})
-    if cfg.envs:
-        from ilkit.envs.registry import env_spec
-
-        for name in cfg.envs:
-            env_spec(name)  # unknown names fail now, not after the first env's training
+    _check_envs(cfg.envs)
     save(cfg, Path(cfg.out) / "bench.json")
     rows, summary = run_chunking(cfg, log=lambda s: typer.echo(s, err=True))
     _out({"bench": "chunking", "rows": rows, **summary}, json_out, render_text(rows, summary))
@@ -132,6 +136,7 @@ def bench_suite(
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or None
     cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "demos": demos, "policy.head": policy, "seed": seed,
                                               "out": str(out) if out else None})
+    _check_envs(list(cfg.tasks))
     save(cfg, Path(cfg.out) / "bench.json")
     rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
     _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
@@ -159,6 +164,7 @@ def bench_interfaces(
                                                    "demos": list(parse_list(demos, int, "--demos")) if demos else None,
                                                    "policy.head": policy, "episodes": episodes, "seed": seed,
                                                    "out": str(out) if out else None})
+    _check_envs(list(cfg.envs))
     save(cfg, Path(cfg.out) / "bench.json")
     rows = run_interfaces(cfg, log=None if json_out else typer.echo)
     _out({"bench": "interfaces", "rows": rows}, json_out, render_text(rows, cfg))

@@ -192,6 +192,8 @@ class Dataset:
             if had != want:  # one dataset, one set of env options: eval replays the recorded ones
                 raise IlkitError(f"dataset {root} was collected with env options {had}, not {want}; use a new --out")
             return ds
+        if root.exists() and not root.is_dir():
+            raise IlkitError(f"dataset {root}: a file, not a dataset directory; choose another --out")
         if root.is_dir() and {e.name for e in root.iterdir()} - {"meta", "data"}:  # (an interrupted create leaves only these)
             raise IlkitError(f"{root} holds files but no dataset (no meta/info.json); choose another --out or an empty directory")
         (root / "meta").mkdir(parents=True, exist_ok=True)

@@ -27,6 +27,9 @@ from ilkit.policies.policy import Policy, build_policy
 
 WEIGHTS = "model.safetensors"
 CONFIG = "config.json"
+FORMAT_VERSION = 1
+"""The checkpoint layout this ilkit writes and reads (``format_version`` in config.json; a checkpoint
+without it is version 1, written before the field existed)."""
 
 
 def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | None = None) -> Path:
@@ -37,6 +40,7 @@ def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | Non
     save_file(state, str(run_dir / f".{WEIGHTS}.tmp"))
     os.replace(run_dir / f".{WEIGHTS}.tmp", run_dir / WEIGHTS)
     config = {
+        "format_version": FORMAT_VERSION,
         "ilkit_version": ilkit.__version__,
         "policy": policy.config.to_json(),
         "normalizer": policy.normalizer.to_json(),
@@ -48,19 +52,28 @@ def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | Non
 
 
 def read_config(run_dir: str | Path) -> dict[str, Any]:
+    """``run_dir``'s config.json as a dict; a one-line error for a missing run, a file that is not a JSON
+    object, or a checkpoint written in another ``format_version``."""
     path = Path(run_dir) / CONFIG
     if not Path(run_dir).is_dir():
         raise IlkitError(f"run {run_dir}: {'a file, not a run directory' if Path(run_dir).exists() else 'no such directory'}")
     if not path.is_file():
         raise IlkitError(f"run {run_dir}: missing {CONFIG} (not an ilkit checkpoint?)")
-    return read_json_object(path, f"run {run_dir}: {CONFIG}")
+    cfg = read_json_object(path, f"run {run_dir}: {CONFIG}")
+    version = cfg.get("format_version", 1)
+    if version != FORMAT_VERSION:
+        made = cfg.get("ilkit_version")
+        by = f" by ilkit {made}" if isinstance(made, str) else ""
+        raise IlkitError(f"run {run_dir}: {CONFIG} has format_version {version!r}{by}; this ilkit ({ilkit.__version__}) reads "
+                         f"format_version {FORMAT_VERSION}: use the ilkit that wrote it, or retrain")
+    return cfg
 
 
 def save_ensemble(ensemble: Ensemble, run_dir: str | Path, member_dirs: list[str], extra: dict[str, Any] | None = None) -> Path:
     """Writes the ensemble's config.json; its members are already saved in ``run_dir/<member_dirs[i]>``."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    config = {"ilkit_version": ilkit.__version__, "ensemble": {"members": member_dirs, "combine": ensemble.combine},
+    config = {"format_version": FORMAT_VERSION, "ilkit_version": ilkit.__version__, "ensemble": {"members": member_dirs, "combine": ensemble.combine},
               "policy": ensemble.config.to_json(), **(extra or {})}
     (run_dir / f".{CONFIG}.tmp").write_text(json.dumps(config, indent=2) + "\n")
     os.replace(run_dir / f".{CONFIG}.tmp", run_dir / CONFIG)
@@ -90,7 +103,8 @@ def load_policy(run_dir: str | Path) -> Policy | Ensemble:
     try:
         state = load_file(str(run_dir / WEIGHTS))
     except Exception as e:  # noqa: BLE001 - safetensors raises its own SafetensorError for a damaged file
-        raise IlkitError(f"run {run_dir}: {WEIGHTS} is not a readable safetensors file ({str(e).splitlines()[0]})") from None
+        raise IlkitError(f"run {run_dir}: {WEIGHTS} is not a readable safetensors file ({(str(e).splitlines() or [''])[0]}); "
+                         "ilkit reads weights from safetensors only and never unpickles: retrain, or restore the file") from None
     try:
         policy.load_state_dict(state)
     except RuntimeError as e:

@@ -126,6 +126,15 @@ class DaggerRun:
 
             if "ensemble" in read_config(cfg.init_run):
                 raise IlkitError(f"--init {cfg.init_run}: an ensemble; DAgger starts from a single policy (one member directory)")
+            from ilkit.policies import load_policy
+
+            pc = load_policy(cfg.init_run).config  # a damaged checkpoint fails now, before anything is written
+            have = (tuple(pc.obs_shape), pc.action_dim, pc.action_choices)
+            if have != (self.info.obs.shape, self.info.action.size, self.info.action.choices):
+                raise IlkitError(f"--init {cfg.init_run}: policy expects observations of shape {have[0]} and action_dim {have[1]}"
+                                 f"{' (discrete)' if have[2] else ''}, but env {cfg.env!r} gives {self.info.obs.shape} and "
+                                 f"{self.info.action.size}{' (discrete)' if self.info.action.choices else ''}: use a policy "
+                                 f"trained on {cfg.env!r}")
 
     @classmethod
     def resume(cls, root: str | Path, rounds: int | None = None, **kw: Any) -> "DaggerRun":
