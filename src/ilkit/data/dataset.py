@@ -164,6 +164,7 @@ class Dataset:
             raise IlkitError(f"dataset {self.root}: {'a file, not a dataset directory' if self.root.exists() else 'no such directory'}")
         if not info_path.is_file():
             raise IlkitError(f"dataset {self.root}: missing meta/info.json (not an ilkit dataset?)")
+        self._check_inside([info_path])
         where = f"dataset {self.root}: meta/info.json"
         self.info = DatasetInfo.from_json(read_json_object(info_path, where), where=where)
         self.problems: list[str] = []
@@ -249,6 +250,15 @@ class Dataset:
         for meta in self.episodes:
             if not self.episode_path(meta.index).is_file():
                 raise IlkitError(f"dataset {self.root}: episode {meta.index} is listed but data/{self.episode_path(meta.index).name} is missing")
+        self._check_inside([jsonl, *(self.episode_path(m.index) for m in self.episodes)])
+
+    def _check_inside(self, paths: Iterable[Path]) -> None:
+        """Every file the dataset reads lies inside its folder: a link that leads out of it is refused."""
+        top = self.root.resolve()
+        for path in paths:
+            if path.exists() and not path.resolve().is_relative_to(top):
+                raise IlkitError(f"dataset {self.root}: {path.relative_to(self.root)} links to {path.resolve()}, outside the "
+                                 "dataset folder; copy the file into the dataset instead of linking it")
 
     def _report(self, msg: str) -> None:
         self.problems.append(msg)
