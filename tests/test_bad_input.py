@@ -91,8 +91,14 @@ class Places:
         return self.root / name
 
     def _rewrite_episode(self, root: Path, index: int, edit: Callable[[pa.Table], pa.Table]) -> None:
+        """Rewrites an episode's file, and drops its checksum from meta/episodes.jsonl (as an older ilkit wrote
+        it) so that the values themselves are checked."""
         path = root / "data" / f"episode_{index:06d}.parquet"
         pq.write_table(edit(pq.read_table(path)), path)
+        log = root / "meta" / "episodes.jsonl"
+        lines = [json.loads(x) for x in log.read_text().splitlines()]
+        lines[index].pop("crc32")
+        log.write_text("".join(json.dumps(x) + "\n" for x in lines))
 
     def _edit_json(self, path: Path, edit: Callable[[dict], Any]) -> None:
         obj = json.loads(path.read_text())

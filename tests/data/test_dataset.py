@@ -102,8 +102,28 @@ def test_load_validation_names_episode_and_field(tmp_path):
     bad[4] = np.inf
     table = table.set_column(table.column_names.index(OBS), OBS, pa.FixedSizeListArray.from_arrays(pa.array(bad), 3))
     pq.write_table(table, path)
+    with pytest.raises(IlkitError, match=r"episode 0: cannot read data/episode_000000.parquet: it does not match its checksum"):
+        Dataset(tmp_path / "d").load_episode(0)
+    log = tmp_path / "d" / "meta" / "episodes.jsonl"  # without its checksum (as an older ilkit wrote), value by value
+    log.write_text(json.dumps({k: v for k, v in json.loads(log.read_text()).items() if k != "crc32"}) + "\n")
     with pytest.raises(IlkitError, match=r"episode 0: observation.state has NaN or inf at step 1"):
         Dataset(tmp_path / "d").load_episode(0)
+
+
+def test_every_committed_file_carries_its_checksum_and_an_edit_keeps_them_right(tmp_path):
+    import zlib
+
+    from ilkit.data.edit import delete_episodes
+
+    ds = Dataset.create(tmp_path / "d", make_info())
+    for n in (3, 4, 5):
+        ds.add_episode(*episode(n))
+    delete_episodes(tmp_path / "d", [0])  # episodes 1 and 2 are rewritten as 0 and 1
+    again = Dataset(tmp_path / "d")
+    assert [m.length for m in again.episodes] == [4, 5]
+    for m in again.episodes:
+        assert m.crc32 == zlib.crc32(again.episode_path(m.index).read_bytes())
+        assert len(again.load_episode(m.index)) == m.length
 
 
 def test_leftovers_of_a_crash_are_reported_and_ignored(tmp_path):

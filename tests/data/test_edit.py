@@ -3,6 +3,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -70,7 +71,9 @@ def test_delete_renumbers_and_keeps_everything_else(tmp_path):
         assert after[name] == before[name]
     old_lines, new_lines = before["meta/episodes.jsonl"].splitlines(), after["meta/episodes.jsonl"].splitlines()
     assert new_lines[0] == old_lines[0]  # an episode that keeps its index keeps its line byte for byte
-    assert [json.loads(x) for x in new_lines[1:]] == [{**json.loads(old_lines[i]), "index": new} for new, i in ((1, 2), (2, 4))]
+    moved = [json.loads(x) for x in new_lines[1:]]  # the line as it was but for its index, and the rewritten file's checksum
+    assert moved == [{**json.loads(old_lines[i]), "index": new, "crc32": moved[new - 1]["crc32"]} for new, i in ((1, 2), (2, 4))]
+    assert [m["crc32"] for m in moved] == [zlib.crc32((root / "data" / f"episode_00000{n}.parquet").read_bytes()) for n in (1, 2)]
     assert siblings(root) == ["d"], "no staging copy or backup is left"
     assert delete_episodes(root, [1]).kept == 2 and Dataset(root).episodes[1].seed == 14
 

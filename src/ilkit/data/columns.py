@@ -5,6 +5,7 @@ and the writer's per-column compression. ``ilkit.data.dataset`` (appends, reads)
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -52,6 +53,12 @@ def from_column(col: pa.ChunkedArray, feat: Feature) -> np.ndarray:
             raise ValueError(f"{col.null_count} nulls, {col.type.byte_width} bytes a step, {feat.size} declared")
         values = np.frombuffer(col.buffers()[1], np.uint8, count=len(col) * feat.size, offset=col.offset * feat.size)
         return values.reshape(len(col), *feat.shape)
+    if not (pa.types.is_fixed_size_list(col.type) or pa.types.is_list(col.type) or pa.types.is_large_list(col.type)):
+        raise ValueError(f"stored as {col.type}, not a list of values a step")
+    if col.null_count or col.values.null_count:
+        raise ValueError("it has null values")
+    if not pa.types.is_fixed_size_list(col.type) and any(n != feat.size for n in col.value_lengths().to_numpy(zero_copy_only=False)):
+        raise ValueError(f"its steps do not all hold {feat.size} values")
     values = col.flatten().to_numpy(zero_copy_only=False)
     return values.reshape(len(col), *feat.shape)  # stored dtype kept: check_array compares it with the declared one
 
@@ -60,9 +67,22 @@ _ZSTD_LEVEL = 3
 """zstd level for ``zstd`` columns: on PushT frames level 3 is 15% smaller than 1 and reads as fast."""
 
 
+FEATURES_KEY = b"ilkit.features"
+"""Schema metadata key of an episode file: the features (dtype, shape, choices; not the codec) it was written
+for, as JSON, so a reader can tell when meta/info.json no longer describes the file."""
+
+
+def layout_json(features: dict[str, Feature]) -> bytes:
+    """The features' dtypes, shapes and choices as canonical JSON (what ``FEATURES_KEY`` holds)."""
+    return json.dumps({k: {**f.to_json(), "codec": None} for k, f in sorted(features.items())}, sort_keys=True).encode()
+
+
 def write_episode_table(table: pa.Table, where: Any, features: dict[str, Feature]) -> None:
     """Writes one episode's table to ``where`` (a path or file): columns of a ``zstd`` feature zstd-compressed
-    without a dictionary or statistics, every other column as parquet's defaults (snappy, dictionary) would."""
+    without a dictionary or statistics, every other column as parquet's defaults (snappy, dictionary) would;
+    the features it holds are recorded under ``FEATURES_KEY``."""
+    held = {k: f for k, f in features.items() if k in table.column_names}
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), FEATURES_KEY: layout_json(held)})
     coded = {k for k, f in features.items() if f.codec == "zstd" and k in table.column_names}
     if not coded:
         pq.write_table(table, where)

@@ -23,6 +23,7 @@ import json
 import logging
 import os
 import re
+import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Sequence
@@ -44,7 +45,7 @@ from ilkit.data.schema import (
     Feature,
     is_image,
 )
-from ilkit.data.columns import check_array, from_column, to_column, write_episode_table
+from ilkit.data.columns import FEATURES_KEY, check_array, from_column, to_column, write_episode_table
 from ilkit.data.jsonl import read_json_object
 from ilkit.data.lock import lock_file
 from ilkit.errors import IlkitError
@@ -150,6 +151,25 @@ def open_locked_log(root: Path) -> tuple[BinaryIO, bool]:
         replaced = True
 
 
+def _recorded_features(table: pa.Table) -> dict[str, Any]:
+    """The features an episode file says it was written for (``FEATURES_KEY``; empty for older files)."""
+    raw = (table.schema.metadata or {}).get(FEATURES_KEY)
+    try:
+        out = json.loads(raw) if raw is not None else {}
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        out = None
+    if not isinstance(out, dict):
+        raise IlkitError(f"its {FEATURES_KEY.decode()} metadata is not a JSON object")
+    return out
+
+
+def _describe(feature: Any) -> str:
+    if not isinstance(feature, dict):
+        return repr(feature)
+    choices = f", {feature['choices']} choices" if feature.get("choices") is not None else ""
+    return f"{feature.get('dtype')} {tuple(feature.get('shape') or ())}{choices}"
+
+
 class Dataset:
     """A dataset directory: open it to read, ``create`` it to write, ``add_episode`` to append."""
 
@@ -170,6 +190,8 @@ class Dataset:
         self.problems: list[str] = []
         self.episodes: list[EpisodeMeta] = []
         self._good_jsonl_bytes = 0
+        self._verified: set[int] = set()
+        """Episodes whose file matched its checksum (read whole once; later reads take only the columns asked for)."""
         self.log_id: tuple[int, int] | None = None
         """(device, inode) of meta/episodes.jsonl when it was last read: an edit that swaps in a new
         directory changes it."""
@@ -312,7 +334,7 @@ class Dataset:
         if length == 0:
             raise IlkitError(f"{where}: empty episode (no steps)")
         meta = EpisodeMeta(index=index, length=length, source=source, interface=interface,
-                           success=None if success is None else bool(success), seed=seed, tags=dict(tags or {}))
+                           success=None if success is None else bool(success), seed=seed, tags=dict(tags or {}))  # (crc32 below)
         cols: dict[str, pa.Array] = {}
         for key, arr in ((OBS, obs), (ACTION, action)):
             feat = self.info.features[key]
@@ -339,8 +361,12 @@ class Dataset:
 
         final = self.episode_path(index)
         tmp = final.with_name(f".{final.name}.tmp")
+        sink = pa.BufferOutputStream()
+        write_episode_table(table, sink, self.info.features)
+        data = sink.getvalue()
+        meta = replace(meta, crc32=zlib.crc32(data))
         with open(tmp, "wb") as f:
-            write_episode_table(table, f, self.info.features)
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, final)
@@ -361,7 +387,7 @@ class Dataset:
         size = st.st_size
         if (_file_id(st) != self.log_id or size < self._good_jsonl_bytes  # (another file: an edit renumbered the episodes)
                 or (size > self._good_jsonl_bytes and b"\n" in _read_from(jsonl, self._good_jsonl_bytes))):
-            self.episodes, self.problems = [], []
+            self.episodes, self.problems, self._verified = [], [], set()
             self._scan()
         if jsonl.stat().st_size != self._good_jsonl_bytes:
             with open(jsonl, "r+b") as f:
@@ -376,16 +402,33 @@ class Dataset:
             raise IlkitError(f"dataset {self.root}: no episode {index} (it has {len(self.episodes)})")
         meta, name = self.episodes[index], self.episode_path(index).name
         where = f"dataset {self.root} episode {index}"
+        source: Any = self.episode_path(index)
+        if meta.crc32 is not None and index not in self._verified:  # the whole file, once per Dataset object
+            data = source.read_bytes()
+            if zlib.crc32(data) != meta.crc32:
+                raise IlkitError(f"{where}: cannot read data/{name}: it does not match its checksum in meta/episodes.jsonl (the file "
+                                 f"is damaged or was changed): restore it, or drop the episode (ilkit edit --delete-episodes {index})")
+            self._verified.add(index)
+            source = pa.BufferReader(data)
         try:
-            with pq.ParquetFile(self.episode_path(index)) as f:
-                missing = [c for c in columns or [] if c not in f.schema_arrow.names]
+            with pq.ParquetFile(source) as f:
+                names = f.schema_arrow.names
+                missing = [c for c in columns or [] if c not in names]
                 if missing:
                     raise IlkitError(f"{where}: column {missing[0]!r} is missing from data/{name}")
-                table = f.read(columns=columns)
-        except (pa.ArrowInvalid, OSError) as e:
-            raise IlkitError(f"{where}: cannot read data/{name} ({e})") from None
+                table = f.read(columns=None if columns is None else [*columns, *([FRAME_INDEX] if FRAME_INDEX in names else [])])
+        except (pa.ArrowException, OSError) as e:
+            raise IlkitError(f"{where}: cannot read data/{name} ({' '.join(str(e).split())[:300]})") from None
         if table.num_rows != meta.length:
             raise IlkitError(f"{where}: parquet has {table.num_rows} rows but meta/episodes.jsonl says length {meta.length}")
+        if FRAME_INDEX in table.column_names:
+            frames = table.column(FRAME_INDEX)
+            if not pa.types.is_integer(frames.type) or frames.null_count or not np.array_equal(
+                    frames.to_numpy(), np.arange(meta.length)):
+                raise IlkitError(f"{where}: data/{name} column {FRAME_INDEX!r} is not 0..{meta.length - 1} in order (rows were "
+                                 "moved or lost)")
+            if columns is not None and FRAME_INDEX not in columns:
+                table = table.drop([FRAME_INDEX])
         return table
 
     def _feature(self, index: int, table: pa.Table, key: str) -> np.ndarray:
@@ -395,9 +438,18 @@ class Dataset:
             raise IlkitError(f"{where}: column {key!r} is missing from data/{self.episode_path(index).name}")
         try:
             arr = from_column(table.column(key), feat)
-        except (ValueError, pa.ArrowInvalid) as e:
-            raise IlkitError(f"{where}: {key} does not match its declared shape {feat.shape} ({e})") from None
-        return check_array(key, where, arr, feat, table.num_rows)
+        except (ValueError, pa.ArrowException) as e:
+            raise IlkitError(f"{where}: {key} does not match its declared shape {feat.shape} ({' '.join(str(e).split())[:300]})") from None
+        arr = check_array(key, where, arr, feat, table.num_rows)
+        try:
+            recorded = _recorded_features(table).get(key)
+        except IlkitError as e:
+            raise IlkitError(f"{where}: data/{self.episode_path(index).name}: {e}") from None
+        declared = {**feat.to_json(), "codec": None}
+        if recorded is not None and recorded != declared:  # (a file from before features were recorded has none)
+            raise IlkitError(f"{where}: meta/info.json declares {key} as {_describe(declared)} but data/"
+                             f"{self.episode_path(index).name} was written as {_describe(recorded)}; restore meta/info.json")
+        return arr
 
     def load_episode(self, index: int, *, images: bool = True) -> Episode:
         """Reads and validates one committed episode (``images=False``: without its camera images)."""
@@ -409,13 +461,18 @@ class Dataset:
             except (pa.ArrowInvalid, OSError):
                 columns = None  # _read_table reports the unreadable file in one line
         table = self._read_table(index, columns)
-        meta = self.episodes[index]
+        meta, where = self.episodes[index], f"dataset {self.root} episode {index}"
         arrays = {key: self._feature(index, table, key) for key in keys}
 
-        def col(name: str, dtype: Any) -> np.ndarray:
+        def col(name: str, dtype: Any) -> np.ndarray:  # every file ilkit writes has them: a missing one is damage
             if name not in table.column_names:
-                return np.zeros(meta.length, dtype=dtype)
-            return table.column(name).to_numpy().astype(dtype)
+                raise IlkitError(f"{where}: column {name!r} is missing from data/{self.episode_path(index).name}")
+            column = table.column(name)
+            want = pa.float32() if dtype is np.float32 else pa.bool_()
+            if column.type != want or column.null_count:
+                raise IlkitError(f"{where}: column {name!r} of data/{self.episode_path(index).name} is {column.type}"
+                                 f"{' with nulls' if column.null_count else ''}, not {want}")
+            return column.to_numpy().astype(dtype)
 
         obs, action = arrays.pop(OBS), arrays.pop(ACTION)
         return Episode(obs=obs, action=action, reward=col(REWARD, np.float32), terminated=col(TERMINATED, bool),

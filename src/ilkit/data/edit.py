@@ -26,6 +26,7 @@ import os
 import shutil
 import sys
 import tempfile
+import zlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -137,6 +138,7 @@ def _build(ds: Dataset, keep: list[int], staging: Path, name: Path) -> None:
         shutil.copymode(root / sub, staging / sub)
     shutil.copy2(root / "meta" / "info.json", staging / "meta" / "info.json")
     new_of = {old: new for new, old in enumerate(keep)}
+    crcs: dict[int, int] = {}  # the checksums of the files rewritten with their new index
     for old, new in new_of.items():
         src, dst = ds.episode_path(old), staging / "data" / ds.episode_path(new).name
         if old == new:
@@ -150,7 +152,10 @@ def _build(ds: Dataset, keep: list[int], staging: Path, name: Path) -> None:
             at = table.column_names.index("episode_index")
             column = pa.array(np.full(table.num_rows, new, dtype=np.int64), type=table.schema.field(at).type)
             table = table.set_column(at, table.schema.field(at), column)
-        write_episode_table(table, dst, ds.info.features)
+        sink = pa.BufferOutputStream()
+        write_episode_table(table, sink, ds.info.features)
+        dst.write_bytes(sink.getvalue().to_pybytes())
+        crcs[new] = zlib.crc32(sink.getvalue())
         shutil.copymode(src, dst)
     lines = []
     for line in (root / "meta" / "episodes.jsonl").read_bytes().split(b"\n"):
@@ -159,7 +164,10 @@ def _build(ds: Dataset, keep: list[int], staging: Path, name: Path) -> None:
         obj = json.loads(line)
         if obj["index"] in new_of:  # the line as it was, but for its index
             new = new_of[obj["index"]]
-            lines.append(line if new == obj["index"] else json.dumps({**obj, "index": new}, separators=(",", ":")).encode())
+            if new != obj["index"]:
+                line = json.dumps({**obj, "index": new, **({"crc32": crcs[new]} if "crc32" in obj else {})},
+                                  separators=(",", ":")).encode()
+            lines.append(line)
     with open(staging / "meta" / "episodes.jsonl", "wb") as f:
         f.write(b"".join(line + b"\n" for line in lines))
     shutil.copymode(root / "meta" / "episodes.jsonl", staging / "meta" / "episodes.jsonl")

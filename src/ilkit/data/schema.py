@@ -179,9 +179,13 @@ class EpisodeMeta:
     success: bool | None = None
     seed: int | None = None
     tags: dict[str, Any] = field(default_factory=dict)
+    crc32: int | None = None
+    """CRC-32 of the episode's parquet file as committed (None in datasets written before it was kept):
+    a file that no longer matches is refused when read."""
 
     def __post_init__(self) -> None:
         for name, value, ok in (("index", self.index, _is_int(self.index) and self.index >= 0),
+                                ("crc32", self.crc32, self.crc32 is None or _is_int(self.crc32) and 0 <= self.crc32 < 2**32),
                                 ("length", self.length, _is_int(self.length) and self.length >= 1),
                                 ("success", self.success, self.success is None or isinstance(self.success, bool)),
                                 ("seed", self.seed, self.seed is None or _is_int(self.seed)),
@@ -198,11 +202,13 @@ class EpisodeMeta:
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> "EpisodeMeta":
-        known = {k: d[k] for k in ("index", "length", "source", "interface", "success", "seed", "tags") if k in d}
+        if not isinstance(d, dict):
+            raise IlkitError(f"expected a JSON object, got {type(d).__name__}")
+        known = {k: d[k] for k in ("index", "length", "source", "interface", "success", "seed", "tags", "crc32") if k in d}
         return cls(**known)
 
 
-_EXPECTED = {"index": "an integer >= 0", "length": "an integer >= 1", "success": "true, false or null",
+_EXPECTED = {"index": "an integer >= 0", "length": "an integer >= 1", "crc32": "an integer in 0..2**32-1 or absent", "success": "true, false or null",
              "seed": "an integer or null", "tags": "an object"}
 
 

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import json
 import os
+import zlib
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load, save_file
 
 import ilkit
 from ilkit.data.jsonl import read_json_object
@@ -38,17 +39,38 @@ def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | Non
     run_dir.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous().cpu() for k, v in policy.state_dict().items()}
     save_file(state, str(run_dir / f".{WEIGHTS}.tmp"))
+    weights_crc = zlib.crc32((run_dir / f".{WEIGHTS}.tmp").read_bytes())
     os.replace(run_dir / f".{WEIGHTS}.tmp", run_dir / WEIGHTS)
+    sections = json.loads(json.dumps({"policy": policy.config.to_json(), "normalizer": policy.normalizer.to_json()}))
     config = {
         "format_version": FORMAT_VERSION,
         "ilkit_version": ilkit.__version__,
-        "policy": policy.config.to_json(),
-        "normalizer": policy.normalizer.to_json(),
+        **sections,
+        "crc32": {WEIGHTS: weights_crc, **{k: _section_crc(v) for k, v in sections.items()}},
         **(extra or {}),
     }
     (run_dir / f".{CONFIG}.tmp").write_text(json.dumps(config, indent=2) + "\n")
     os.replace(run_dir / f".{CONFIG}.tmp", run_dir / CONFIG)
     return run_dir
+
+
+def _section_crc(section: Any) -> int:
+    """CRC-32 of a config.json section as canonical JSON (what ``crc32`` in config.json holds for it)."""
+    return zlib.crc32(json.dumps(section, sort_keys=True, allow_nan=True).encode())
+
+
+def _check_crc(run_dir: Path, cfg: dict[str, Any], name: str, crc: int) -> None:
+    """A one-line error when config.json's ``crc32`` records another checksum for ``name`` (a checkpoint written
+    before checksums were kept has none: nothing to check)."""
+    sums = cfg.get("crc32")
+    if sums is None:
+        return
+    if not isinstance(sums, dict) or not all(isinstance(v, int) for v in sums.values()):
+        raise IlkitError(f"run {run_dir}: {CONFIG} 'crc32' is malformed (expected name -> integer); restore the file or retrain")
+    if name in sums and sums[name] != crc:
+        what = WEIGHTS if name == WEIGHTS else f"{CONFIG} section {name!r}"
+        raise IlkitError(f"run {run_dir}: {what} does not match its checksum in {CONFIG} (damaged or edited): "
+                         "restore the run's files, or retrain")
 
 
 def read_config(run_dir: str | Path) -> dict[str, Any]:
@@ -95,13 +117,22 @@ def load_policy(run_dir: str | Path) -> Policy | Ensemble:
             raise IlkitError(f"run {run_dir}: {CONFIG} 'ensemble.members' {members} must name subdirectories of the run")
         return Ensemble([load_policy(run_dir / m) for m in members], spec.get("combine"))
     for key in ("policy", "normalizer"):
-        if key not in cfg:
-            raise IlkitError(f"run {run_dir}: {CONFIG} has no {key!r} section")
-    policy = build_policy(PolicyConfig.from_json(cfg["policy"]), Normalizer.from_json(cfg["normalizer"]))
+        if not isinstance(cfg.get(key), dict):
+            raise IlkitError(f"run {run_dir}: {CONFIG} has no {key!r} section" if key not in cfg else
+                             f"run {run_dir}: {CONFIG} {key!r} must be a JSON object, got {type(cfg[key]).__name__}")
+    try:
+        policy = build_policy(PolicyConfig.from_json(cfg["policy"]), Normalizer.from_json(cfg["normalizer"]))
+    except IlkitError as e:
+        raise IlkitError(f"run {run_dir}: {e}") from None
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError, OverflowError, RuntimeError) as e:
+        # a hand-edited or damaged section: the dataclasses and torch modules reject it their own way
+        raise IlkitError(f"run {run_dir}: {CONFIG} 'policy' or 'normalizer' is malformed ({type(e).__name__}: "
+                         f"{' '.join(str(e).split())[:200]}); restore the file or retrain") from None
     if not (run_dir / WEIGHTS).is_file():
         raise IlkitError(f"run {run_dir}: missing {WEIGHTS}")
+    raw = (run_dir / WEIGHTS).read_bytes()
     try:
-        state = load_file(str(run_dir / WEIGHTS))
+        state = load(raw)
     except Exception as e:  # noqa: BLE001 - safetensors raises its own SafetensorError for a damaged file
         raise IlkitError(f"run {run_dir}: {WEIGHTS} is not a readable safetensors file ({(str(e).splitlines() or [''])[0]}); "
                          "ilkit reads weights from safetensors only and never unpickles: retrain, or restore the file") from None
@@ -119,6 +150,10 @@ def load_policy(run_dir: str | Path) -> Policy | Ensemble:
         if have is None or have[1].shape != shape:
             raise IlkitError(f"run {run_dir}: {CONFIG} normalizer {key!r} has shape {None if have is None else have[1].shape}, "
                              f"the policy needs {shape}")
+    # last, what no check above can see (a flipped digit or weight that still makes a valid checkpoint):
+    for key in ("policy", "normalizer"):
+        _check_crc(run_dir, cfg, key, _section_crc(cfg[key]))
+    _check_crc(run_dir, cfg, WEIGHTS, zlib.crc32(raw))
     policy.eval()
     return policy
 
