@@ -276,3 +276,14 @@ def test_the_property_fails_on_wrong_data(originals):
     intact = (originals["state"] / "meta" / "info.json").read_bytes()
     with pytest.raises(AssertionError, match=r"episode 1 loaded with wrong \['obs'\]"):
         check_corrupted(originals["state"], "meta/info.json", intact, wrong)
+
+
+def test_a_feature_removed_from_info_json_is_refused_not_dropped(originals, tmp_path):
+    """Found by the long run: with the image feature deleted from info.json, episodes loaded without their images."""
+    copy = tmp_path / "image"
+    shutil.copytree(originals["image"], copy)
+    info = json.loads((copy / "meta" / "info.json").read_text())
+    del info["features"][IMAGE]
+    (copy / "meta" / "info.json").write_text(json.dumps(info))
+    with pytest.raises(IlkitError, match=r"holds feature 'observation.image', which meta/info.json does not declare"):
+        Dataset(copy).load_episode(0)

@@ -151,9 +151,9 @@ def open_locked_log(root: Path) -> tuple[BinaryIO, bool]:
         replaced = True
 
 
-def _recorded_features(table: pa.Table) -> dict[str, Any]:
+def _recorded_features(table: pa.Table | pa.Schema) -> dict[str, Any]:
     """The features an episode file says it was written for (``FEATURES_KEY``; empty for older files)."""
-    raw = (table.schema.metadata or {}).get(FEATURES_KEY)
+    raw = ((table if isinstance(table, pa.Schema) else table.schema).metadata or {}).get(FEATURES_KEY)
     try:
         out = json.loads(raw) if raw is not None else {}
     except (json.JSONDecodeError, UnicodeDecodeError):
@@ -412,13 +412,20 @@ class Dataset:
             source = pa.BufferReader(data)
         try:
             with pq.ParquetFile(source) as f:
-                names = f.schema_arrow.names
+                names, schema = f.schema_arrow.names, f.schema_arrow
                 missing = [c for c in columns or [] if c not in names]
                 if missing:
                     raise IlkitError(f"{where}: column {missing[0]!r} is missing from data/{name}")
                 table = f.read(columns=None if columns is None else [*columns, *([FRAME_INDEX] if FRAME_INDEX in names else [])])
         except (pa.ArrowException, OSError) as e:
             raise IlkitError(f"{where}: cannot read data/{name} ({' '.join(str(e).split())[:300]})") from None
+        try:
+            undeclared = sorted(set(_recorded_features(schema)) - set(self.info.features))
+        except IlkitError as e:
+            raise IlkitError(f"{where}: data/{name}: {e}") from None
+        if undeclared:  # (read without it, the feature would be lost without a word)
+            raise IlkitError(f"{where}: data/{name} holds feature {undeclared[0]!r}, which meta/info.json does not declare; "
+                             "restore meta/info.json")
         if table.num_rows != meta.length:
             raise IlkitError(f"{where}: parquet has {table.num_rows} rows but meta/episodes.jsonl says length {meta.length}")
         if FRAME_INDEX in table.column_names:
@@ -495,9 +502,16 @@ class Dataset:
             if not 0 <= i < len(self.episodes):
                 raise IlkitError(f"dataset {self.root}: no episode {i} (it has {len(self.episodes)})")
         feat = self.info.features[name]
-        out = np.empty((sum(self.episodes[i].length for i in chosen), *feat.shape), dtype=feat.dtype)
-        at = 0
-        for i in chosen:
+        steps = sum(self.episodes[i].length for i in chosen)
+        first = self._feature(chosen[0], self._read_table(chosen[0], [name]), name)  # (the declared shape checked before allocating)
+        try:
+            out = np.empty((steps, *feat.shape), dtype=feat.dtype)
+        except (MemoryError, ValueError):
+            raise IlkitError(f"dataset {self.root}: {name} of {steps} steps of shape {feat.shape} does not fit in memory "
+                             "(check the lengths in meta/episodes.jsonl, or load fewer episodes)") from None
+        out[:len(first)] = first
+        at = len(first)
+        for i in chosen[1:]:
             arr = self._feature(i, self._read_table(i, [name]), name)
             out[at:at + len(arr)] = arr
             at += len(arr)
