@@ -4,6 +4,7 @@ Training: t ~ U{0..T-1}, x_t = sqrt(abar_t) x_0 + sqrt(1 - abar_t) eps; the netw
 (``prediction="epsilon"``) or x_0 (``"sample"``) and is regressed onto it. Sampling: deterministic DDIM
 (eta = 0) over ``inference_steps`` (default 10) of the T = 100 training steps, so the number of steps
 can change at eval time without retraining. x_0 estimates are clipped to the normalized range [-1, 1].
+``inpaint`` samples a chunk with some steps fixed (real-time chunking, ``ilkit.execute.delay``).
 """
 
 from __future__ import annotations
@@ -63,14 +64,35 @@ class DiffusionHead(Head):
         return loss, {"denoise_mse": loss.item()}
 
     def sample(self, features, n, generator=None):
+        return self._sample(features, n, generator)
+
+    def inpaint(self, features: torch.Tensor, known: torch.Tensor, mask: torch.Tensor,
+                generator: torch.Generator | None = None) -> torch.Tensor:
+        """features (B, F), known (B, k, Da) normalized, mask (B, k) bool -> one chunk per row (B, k, Da) whose
+        masked steps equal ``known`` exactly and whose other steps are sampled given them.
+
+        Inpainting by replacement: before every denoising step the masked entries of the sample are set to
+        the known chunk noised to that step's level, sqrt(abar) known + sqrt(1 - abar) eps with the sample's
+        own starting noise eps (DDIM is deterministic, so that is the noise it would carry). With no step
+        masked it equals ``predict``."""
+        return self._sample(features, 1, generator, known, mask)[:, 0]
+
+    def _sample(self, features, n, generator=None, known=None, mask=None):
         B = features.shape[0]
         feats = features.repeat_interleave(n, 0)  # (B*n, F)
         x = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
+        pinned = known is not None and mask is not None and bool(mask.any())
+        if pinned:
+            eps0 = x
+            m = mask.repeat_interleave(n, 0).repeat_interleave(self.action_dim, 1)  # (B*n, k*Da)
+            k0 = known.repeat_interleave(n, 0).flatten(1).to(x.dtype)  # (B*n, k*Da)
         steps = torch.linspace(self.T - 1, 0, self.inference_steps).round().long().tolist()
         cond = self.net.condition(feats, torch.tensor(steps, dtype=torch.float32, device=x.device) / self.T)
         ab = self.alpha_bar[steps].double().tolist() + [1.0]  # abar at each step, then 1 (the clean chunk)
         for i in range(len(steps)):
             a, a_prev = ab[i], ab[i + 1]
+            if pinned:
+                x = torch.where(m, math.sqrt(a) * k0 + math.sqrt(1 - a) * eps0, x)
             out = self.net.step(x, cond, i)
             x0 = (x - math.sqrt(1 - a) * out) / math.sqrt(a) if self.prediction == "epsilon" else out
             if self.clip_sample:
@@ -79,4 +101,6 @@ class DiffusionHead(Head):
             # folded into x' = c_x x + c_0 x0.
             c_x = math.sqrt((1 - a_prev) / (1 - a))
             x = torch.add(x * c_x, x0, alpha=math.sqrt(a_prev) - c_x * math.sqrt(a))
+        if pinned:
+            x = torch.where(m, k0, x)
         return x.view(B, n, self.chunk, self.action_dim)

@@ -3,7 +3,8 @@
 Training: x1 = the demo chunk, x0 ~ N(0, I), t ~ U[0, 1] (or logit-normal, ``time_sampling``),
 x_t = t x1 + (1 - t) x0, and v_theta(x_t, t, s) is regressed onto x1 - x0. Sampling integrates
 dx/dt = v_theta from t = 0 (noise) to t = 1 (an action chunk) with Euler (default, 10 steps) or the
-midpoint rule; the number of steps can change at eval time without retraining.
+midpoint rule; the number of steps can change at eval time without retraining. ``inpaint`` samples a
+chunk with some steps fixed (real-time chunking, ``ilkit.execute.delay``).
 """
 
 from __future__ import annotations
@@ -64,19 +65,47 @@ class FlowHead(Head):
         return loss, {"flow_mse": loss.item()}
 
     def sample(self, features, n, generator=None):
+        return self._sample(features, n, generator)
+
+    def inpaint(self, features: torch.Tensor, known: torch.Tensor, mask: torch.Tensor,
+                generator: torch.Generator | None = None) -> torch.Tensor:
+        """features (B, F), known (B, k, Da) normalized, mask (B, k) bool -> one chunk per row (B, k, Da) whose
+        masked steps equal ``known`` exactly and whose other steps are sampled given them.
+
+        Inpainting by replacement: before every network call the masked entries of the sample are set to
+        the known chunk's point on the path at that time, t known + (1 - t) x0 with the sample's own noise
+        x0, so the free steps are integrated against the frozen ones (simpler than Black et al.'s guidance
+        with a soft mask, and exact on the frozen steps). With no step masked it equals ``predict``."""
+        return self._sample(features, 1, generator, known, mask)[:, 0]
+
+    def _sample(self, features, n, generator=None, known=None, mask=None):
         B = features.shape[0]
         feats = features.repeat_interleave(n, 0)  # (B*n, F)
         x = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
+        pin = _pinner(x, known, mask, n, self.action_dim)
         steps, dt = self.inference_steps, 1.0 / self.inference_steps
         # The times integrate() visits, so the features-and-time terms are computed once for all of them.
         t = torch.arange(steps, device=x.device, dtype=torch.float32) * dt
         if self.integrator == "euler":
             cond = self.net.condition(feats, t)
             for i in range(steps):
+                x = pin(x, i * dt)
                 x = x + dt * self.net.step(x, cond, i)
         else:
             cond = self.net.condition(feats, torch.stack([t, t + 0.5 * dt], 1).flatten())  # (2S,): t_i, t_i + dt/2
             for i in range(steps):
-                x_mid = x + 0.5 * dt * self.net.step(x, cond, 2 * i)
+                x = pin(x, i * dt)
+                x_mid = pin(x + 0.5 * dt * self.net.step(x, cond, 2 * i), (i + 0.5) * dt)
                 x = x + dt * self.net.step(x_mid, cond, 2 * i + 1)
-        return x.view(B, n, self.chunk, self.action_dim)
+        return pin(x, 1.0).view(B, n, self.chunk, self.action_dim)
+
+
+def _pinner(x0: torch.Tensor, known: torch.Tensor | None, mask: torch.Tensor | None, n: int,
+            action_dim: int) -> Callable[[torch.Tensor, float], torch.Tensor]:
+    """x (B*n, k*Da), t -> x with its masked entries on the straight path from the noise x0 to ``known``
+    (at t = 1 exactly ``known``); the identity when nothing is masked."""
+    if known is None or mask is None or not bool(mask.any()):
+        return lambda x, t: x
+    m = mask.repeat_interleave(n, 0).repeat_interleave(action_dim, 1)  # (B*n, k*Da)
+    k1 = known.repeat_interleave(n, 0).flatten(1).to(x0.dtype)  # (B*n, k*Da)
+    return lambda x, t: torch.where(m, k1 if t == 1.0 else t * k1 + (1 - t) * x0, x)
