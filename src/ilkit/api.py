@@ -90,8 +90,8 @@ def evaluate(policy: str | Path | Policy | Ensemble | None = None, env: str | No
             raise IlkitError("--expert needs --env ENV")
         if cfg.execute is not None:
             raise IlkitError("--execute applies to policies; an expert acts one step at a time")
-        if cfg.deterministic or cfg.inference_steps is not None or cfg.temperature is not None:
-            raise IlkitError("deterministic, inference_steps and temperature apply to policies, not to --expert")
+        if cfg.deterministic or cfg.inference_steps is not None or cfg.temperature is not None or cfg.inference_delay:
+            raise IlkitError("deterministic, inference_steps, temperature and inference_delay apply to policies, not to --expert")
         return evaluate_expert(env, cfg.episodes, seed=cfg.seed, expert=cfg.expert, num_envs=cfg.num_envs,
                                render_episodes=render_episodes, env_kwargs=kwargs, parallel=parallel)
     if policy is None:
@@ -108,7 +108,8 @@ def evaluate(policy: str | Path | Policy | Ensemble | None = None, env: str | No
     if env is None:
         raise IlkitError(f"{where}: no training env recorded; pass --env ENV")
     return evaluate_policy(policy, env, cfg.episodes, seed=cfg.seed, execute=cfg.execute, num_envs=cfg.num_envs,
-                           render_episodes=render_episodes, env_kwargs=kwargs, parallel=parallel)
+                           render_episodes=render_episodes, env_kwargs=kwargs, parallel=parallel,
+                           inference_delay=cfg.inference_delay)
 
 
 def dagger(env: str, out: str | Path, *, config: DaggerConfig | None = None,

@@ -199,7 +199,8 @@ def eval_cmd(
     expert: Optional[str] = typer.Option(None, "--expert", help="Evaluate the env's expert instead of a policy."),
     episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes (default 50)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Episode i uses env seed seed+i (default 1000; same seeds for policy and expert)."),
-    execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, temporal:m, blend:M (M may be k or k/2)."),
+    execute: Optional[str] = typer.Option(None, "--execute", help="open-loop, receding:M, temporal:m, blend:M; with --inference-delay wait:M, skip:M, async:M, rtc:M (M may be k or k/2)."),
+    inference_delay: Optional[int] = typer.Option(None, "--inference-delay", help="Env steps a policy query takes; the env acts on the old chunk meanwhile (default 0)."),
     num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs run in parallel, one process each (default 1: in this process)."),
     video: Optional[Path] = typer.Option(None, "--video", help="Save the first episodes (video_episodes, default 3) as .mp4 or .gif."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Save a trajectory plot (fork envs)."),
@@ -215,7 +216,7 @@ def eval_cmd(
     from ilkit.eval.report import failed_line, table
 
     cfg = resolve(EvalConfig, config, sets, {"env": env, "expert": expert, "episodes": episodes, "seed": seed, "execute": execute,
-                                             "num_envs": num_envs, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
+                                             "inference_delay": inference_delay, "num_envs": num_envs, "env_kwargs": parse_env_kwargs(env_kwargs) or None})
     check_plot_path(plot)
     render = cfg.video_episodes if video else 0
     report, results = evaluate(run, config=cfg, render_episodes=render)
@@ -238,7 +239,7 @@ def eval_cmd(
         save_fork_rollouts({report.agent: results}, plot)
     row = report.to_json()
     cols = ["env", "agent", "episodes", "success_rate", "mean_return", "mean_length"]
-    cols += [c for c in ("collision_rate", "final_coverage", "left_fraction", "right_fraction", "execute", "queries_per_episode", "ms_per_step") if row.get(c) is not None]
+    cols += [c for c in ("collision_rate", "final_coverage", "left_fraction", "right_fraction", "execute", "inference_delay", "queries_per_episode", "ms_per_step") if row.get(c) is not None]
     _out(row, json_out, table([row], cols) + failed_line(report.failed_seeds, report.episodes))
 
 

@@ -27,7 +27,8 @@ class EvalConfig:
     seed: int = 1000
     """Episode i uses env seed seed + i (the same seeds for policy and expert)."""
     execute: str | None = None
-    """Executor spec (default: the policy's): open-loop, receding:M, temporal:m, blend:M."""
+    """Executor spec (default: the policy's): open-loop, receding:M, temporal:m, blend:M; with an inference
+    delay wait:M, skip:M, async:M or rtc:M."""
     num_envs: int = 1
     """Envs run together, one worker process each when > 1."""
     deterministic: bool = False
@@ -36,6 +37,9 @@ class EvalConfig:
     """Sampling steps of diffusion/flow (no retraining)."""
     temperature: float | None = None
     """Softmax temperature of categorical/ar draws (no retraining)."""
+    inference_delay: int = 0
+    """Env steps a policy query takes (simulated): the env keeps acting on the old chunk meanwhile
+    (``ilkit.execute.delay``); 0 = none."""
     video_episodes: int = 3
     """Episodes saved with ``--video``."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -43,6 +47,8 @@ class EvalConfig:
     def __post_init__(self) -> None:
         if self.episodes < 1 or self.num_envs < 1 or self.video_episodes < 1:
             raise IlkitError(f"episodes, num_envs and video_episodes must be >= 1, got {self.episodes}, {self.num_envs}, {self.video_episodes}")
+        if self.inference_delay < 0:
+            raise IlkitError(f"inference_delay must be >= 0 env steps, got {self.inference_delay}")
 
 
 @dataclass
@@ -101,10 +107,12 @@ def summarize(results: list[EpisodeResult], env: str, agent: str, seed: int) -> 
 
 def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: str | None = None,
                     num_envs: int = 16, render_episodes: int = 0, env_kwargs: dict[str, Any] | None = None,
-                    parallel: bool = False) -> tuple[EvalReport, list[EpisodeResult]]:
+                    parallel: bool = False, inference_delay: int = 0) -> tuple[EvalReport, list[EpisodeResult]]:
     """Runs ``episodes`` seeded episodes (seeds seed..seed+N-1) of ``policy``.
 
     ``num_envs`` envs run together (batched policy queries); ``parallel=True`` puts each in its own process.
+    ``inference_delay`` > 0: each query's chunk arrives that many env steps late (``ilkit.execute.delay``);
+    the report then names it in ``extra["inference_delay"]``.
     """
     env_kwargs = env_kwargs or {}
     render_mode = "rgb_array" if render_episodes else None
@@ -114,7 +122,7 @@ def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: 
     agents: list[PolicyAgent] = []
 
     def make_agent(envs: list[gym.Env]) -> PolicyAgent:
-        agents.append(PolicyAgent(policy, len(envs), execute=execute, seed=seed))
+        agents.append(PolicyAgent(policy, len(envs), execute=execute, seed=seed, delay=inference_delay))
         return agents[0]
 
     start = time.perf_counter()
@@ -122,6 +130,8 @@ def evaluate_policy(policy, env: str, episodes: int, *, seed: int = 0, execute: 
                            list(range(seed, seed + episodes)), num_envs=num_envs, render_episodes=render_episodes,
                            parallel=parallel)
     report = summarize(results, env, f"policy:{policy.config.head}", seed)
+    if inference_delay:
+        report.extra["inference_delay"] = inference_delay
     ctrl = agents[0].controller
     report.wall_seconds = time.perf_counter() - start
     report.execute = ctrl.execute

@@ -4,9 +4,11 @@ import logging
 from typing import Any
 
 from ilkit.execute.controller import Controller
+from ilkit.execute.delay import Async, Delayed, Rtc, Skip, Wait
 from ilkit.execute.executors import Blend, Executor, Receding, TemporalEnsemble, make_executor
 
-__all__ = ["Blend", "Controller", "Executor", "Receding", "TemporalEnsemble", "make_executor"]
+__all__ = ["Async", "Blend", "Controller", "Delayed", "Executor", "Receding", "Rtc", "Skip", "TemporalEnsemble", "Wait",
+           "make_executor"]
 
 
 def __getattr__(name: str) -> Any:

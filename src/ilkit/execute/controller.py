@@ -12,6 +12,7 @@ import torch
 from ilkit.data.schema import OBS
 from ilkit.envs.spaces import feature_name
 from ilkit.errors import IlkitError
+from ilkit.execute.delay import Rtc, check_inpainting, inpaint_chunk
 from ilkit.execute.executors import Executor, make_executor
 
 
@@ -21,14 +22,22 @@ class Controller:
     The observation history keeps the last ``n_obs`` observations; right after a reset it is filled by
     repeating the first observation (as the training windows pad the start of an episode). Chunks from
     ``policy.predict_action_chunk`` go only to the executors: this is the one road from chunks to actions.
+
+    ``delay`` > 0 simulates an inference delay of that many env steps (``ilkit.execute.delay``): the
+    executors hold each chunk back until D steps after its query. When an executor freezes the start of
+    the next chunk (``rtc``), the chunk is sampled by ``inpaint_chunk`` with those steps fixed.
     """
 
-    def __init__(self, policy, num_envs: int = 1, execute: str | None = None, seed: int | None = None) -> None:
+    def __init__(self, policy, num_envs: int = 1, execute: str | None = None, seed: int | None = None,
+                 delay: int = 0) -> None:
         self.policy = policy
         cfg = policy.config
         self.execute = execute or cfg.execute
         self.num_envs = num_envs
-        self.executors: list[Executor] = [make_executor(self.execute, cfg.chunk, cfg.discrete) for _ in range(num_envs)]
+        self.delay = delay
+        self.executors: list[Executor] = [make_executor(self.execute, cfg.chunk, cfg.discrete, delay) for _ in range(num_envs)]
+        if isinstance(self.executors[0], Rtc):
+            check_inpainting(policy)
         self.histories: list[deque[dict[str, np.ndarray]]] = [deque(maxlen=cfg.n_obs) for _ in range(num_envs)]
         self.generator = torch.Generator().manual_seed(seed) if seed is not None else None
         self.queries = np.zeros(num_envs, dtype=np.int64)  # policy queries since each env's reset
@@ -65,6 +74,25 @@ class Controller:
             self.histories[i].clear()
             self.queries[i] = 0
 
+    def _query(self, ask: list[int], keys: list[str]) -> None:
+        """One batched policy call for the envs ``ask``, from their histories; each chunk goes to its executor."""
+        stacked = {k: np.stack([np.stack([o[k] for o in self.histories[i]]) for i in ask]) for k in keys}  # (b, n_obs, ...)
+        batch: Any = torch.from_numpy(stacked[OBS]).float()
+        if len(stacked) > 1:
+            batch = {OBS: batch, **{k: torch.from_numpy(v) for k, v in stacked.items() if k != OBS}}  # images stay uint8
+        start = time.perf_counter()
+        frozen = [self.executors[i].frozen() for i in ask]
+        if any(f is not None and len(f) for f in frozen):
+            chunks = inpaint_chunk(self.policy, batch, frozen, self.generator)  # (b, k, Da), frozen steps kept
+        else:
+            chunks = self.policy.predict_action_chunk(batch, generator=self.generator).cpu().numpy()  # (b, k, Da)
+        self.query_seconds += time.perf_counter() - start
+        self.query_calls += 1
+        for i, chunk in zip(ask, chunks):
+            self.executors[i].push(chunk)
+            self.queries[i] += 1
+            self.total_queries += 1
+
     def act(self, obs: Any, active: np.ndarray | None = None) -> np.ndarray:
         """obs (B, *obs_shape) for all envs (or an env's dict observation batched per key: ``state`` (B, d),
         ``image[.<cam>]`` (B, H, W, C)) -> actions (B, Da); rows not ``active`` are ignored (zeros)."""
@@ -81,18 +109,11 @@ class Controller:
                 hist.append(o)
         ask = [i for i in np.flatnonzero(active) if self.executors[i].needs_query()]
         if ask:
-            stacked = {k: np.stack([np.stack([o[k] for o in self.histories[i]]) for i in ask]) for k in obs}  # (b, n_obs, ...)
-            batch: Any = torch.from_numpy(stacked[OBS]).float()
-            if len(stacked) > 1:
-                batch = {OBS: batch, **{k: torch.from_numpy(v) for k, v in stacked.items() if k != OBS}}  # images stay uint8
-            start = time.perf_counter()
-            chunks = self.policy.predict_action_chunk(batch, generator=self.generator).cpu().numpy()  # (b, k, Da)
-            self.query_seconds += time.perf_counter() - start
-            self.query_calls += 1
-            for i, chunk in zip(ask, chunks):
-                self.executors[i].push(chunk)
-                self.queries[i] += 1
-                self.total_queries += 1
+            self._query(ask, list(obs))
+            # Under a delay D = M an episode's first chunk (waited for) is also when the next query goes out.
+            again = [i for i in ask if self.executors[i].needs_query()] if self.delay else []
+            if again:
+                self._query(again, list(obs))
         out = np.zeros((B, cfg.action_dim), dtype=np.int64 if cfg.discrete else np.float32)
         for i in np.flatnonzero(active):
             out[i] = self.executors[i].pop()

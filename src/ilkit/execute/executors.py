@@ -15,6 +15,9 @@ names take defaults: ``receding`` = ``receding:1``, ``temporal`` = ``temporal:0.
 ``ensemble:m`` (and bare ``ensemble``) is the old name of ``temporal:m``: it still works, with a one-line
 deprecation warning (once per process), and goes away in the next release.
 
+Under an inference delay (``ilkit eval --inference-delay D``, D > 0) only the executors of
+``ilkit.execute.delay`` apply: ``wait:M``, ``skip:M``, ``async:M`` and ``rtc:M`` (bare names: M = k/2).
+
 Temporal-ensemble weights follow ACT's temporal ensembling: the n predictions covering step t, oldest
 first, get w_i = exp(-m * i) with i = 0 for the OLDEST, normalized to sum to 1. With m > 0 the older
 plans dominate (consistency); m = 0 is a plain mean. At the first steps of an episode fewer chunks
@@ -70,6 +73,10 @@ class Executor:
     def pop(self) -> np.ndarray:
         """The action (Da,) for the current step; advances time by one."""
         raise NotImplementedError
+
+    def frozen(self) -> np.ndarray | None:
+        """The actions (D, Da) the next chunk must start with (``rtc`` under a delay); None: no constraint."""
+        return None
 
     def _check(self, chunk: np.ndarray) -> np.ndarray:
         chunk = np.asarray(chunk)
@@ -241,9 +248,18 @@ def warn_deprecated(old: str, new: str) -> None:
         log.warning("executor %r is deprecated (it is removed in the next release): use %r", old, new)
 
 
-def make_executor(spec: str, chunk: int, discrete: bool = False) -> Executor:
-    """Parses an executor spec (see module docstring) for chunk length ``chunk``."""
+def make_executor(spec: str, chunk: int, discrete: bool = False, delay: int = 0) -> Executor:
+    """Parses an executor spec (see module docstring) for chunk length ``chunk`` and an inference delay of
+    ``delay`` env steps (0: none; > 0 needs one of ``ilkit.execute.delay.NAMES``)."""
+    from ilkit.execute.delay import NAMES, make_delayed
+
     name, _, arg = spec.strip().partition(":")
+    if name in NAMES:
+        return make_delayed(name, _steps_arg(arg, chunk, spec) if arg else max(1, chunk // 2), chunk, delay, discrete)
+    if delay:
+        if name in ("open-loop", "receding", "blend", "temporal", *DEPRECATED):
+            raise IlkitError(f"executor {spec!r} does not model an inference delay: with --inference-delay {delay} "
+                             f"use {', '.join(NAMES[:-1])} or {NAMES[-1]}")
     if name == "open-loop" and not arg:
         return Receding(chunk, chunk, discrete)
     if name == "receding":
@@ -259,4 +275,5 @@ def make_executor(spec: str, chunk: int, discrete: bool = False) -> Executor:
         except ValueError:
             raise IlkitError(f"executor {spec!r}: {arg!r} is not a number") from None
         return TemporalEnsemble(chunk, m, discrete)
-    raise IlkitError(f"unknown executor {spec!r}: use open-loop, receding:M, temporal:m or blend:M")
+    raise IlkitError(f"unknown executor {spec!r}: use open-loop, receding:M, temporal:m or blend:M "
+                     "(under an inference delay: wait:M, skip:M, async:M or rtc:M)")

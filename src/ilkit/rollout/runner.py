@@ -28,8 +28,8 @@ class Agent(Protocol):
 class PolicyAgent:
     """A policy as an agent: one controller (history + executor per slot) batching all queries."""
 
-    def __init__(self, policy, num_envs: int, execute: str | None = None, seed: int | None = None) -> None:
-        self.controller = Controller(policy, num_envs=num_envs, execute=execute, seed=seed)
+    def __init__(self, policy, num_envs: int, execute: str | None = None, seed: int | None = None, delay: int = 0) -> None:
+        self.controller = Controller(policy, num_envs=num_envs, execute=execute, seed=seed, delay=delay)
 
     def reset(self, slot: int, seed: int) -> None:
         self.controller.reset([slot])
