@@ -7,6 +7,7 @@ import pytest
 from ilkit.bench.chunking import ChunkingConfig
 from ilkit.bench.compounding import CompoundingConfig
 from ilkit.bench.dagger import BenchConfig
+from ilkit.bench.delay import DelayConfig
 from ilkit.bench.interfaces import InterfacesConfig
 from ilkit.bench.multimodal import MultimodalConfig
 from ilkit.bench.recorder import RecorderConfig
@@ -19,7 +20,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
            "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, "bench/dagger": BenchConfig,
            "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,
-           "bench/storage": StorageConfig}
+           "bench/storage": StorageConfig, "bench/delay": DelayConfig}
 
 
 def config_class(path: Path) -> type:

@@ -256,3 +256,25 @@ def bench_speed(
     cfg = resolve(SpeedConfig, config, sets, {"heads": _names(heads, "--heads")})
     rows, summary = run_speed(cfg, log=lambda s: typer.echo(s, err=True))
     _out({"bench": "speed", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
+@bench_app.command("delay", cls=LegacyCommand)
+def bench_delay(
+    policies: Optional[str] = typer.Option(None, "--policies", help="Comma-separated heads, one policy each (default flow,mse)."),
+    delays: Optional[str] = typer.Option(None, "--delays", help="Comma-separated inference delays in env steps (default 0,2,4,8)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per cell (default 100)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demos and runs go here (default runs/bench-delay)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Inference delay x executor (wait, skip, async, rtc): success and smoothness (settings: ilkit.bench.delay.DelayConfig)."""
+    from ilkit.bench.delay import DelayConfig, render_text, run_delay
+    from ilkit.config import save
+
+    cfg = resolve(DelayConfig, config, sets, {"policies": _names(policies, "--policies"),
+                                              "delays": list(parse_list(delays, int, "--delays")) if delays else None,
+                                              "episodes": episodes, "out": str(out) if out else None})
+    save(cfg, Path(cfg.out) / "bench.json")
+    rows, summary = run_delay(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "delay", "rows": rows, **summary}, json_out, render_text(rows, summary))
