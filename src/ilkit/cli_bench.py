@@ -115,26 +115,33 @@ def bench_dagger(
 
 @bench_app.command("suite", cls=LegacyCommand)
 def bench_suite(
-    tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated (default: the 5 Meta-World tasks and lunarlander)."),
+    tasks: Optional[list[str]] = typer.Option(None, "--tasks", help="ENV names, comma-separated or repeated; 'all': Meta-World's 50 tasks (default: the 5 Meta-World tasks and lunarlander)."),
+    groups: Optional[list[str]] = typer.Option(None, "--group", help="Meta-World difficulty groups, comma-separated or repeated: easy, medium, hard, very-hard (replaces the config's task list; with --tasks, both)."),
     demos: Optional[int] = typer.Option(None, "--demos", help="Expert demos per task (default 10)."),
     policy: Optional[str] = typer.Option(None, "--policy", help="Head for continuous-action tasks (default mse)."),
     seed: Optional[int] = typer.Option(None, "--seed"),
-    out: Optional[Path] = typer.Option(None, "--out", help="Demos and checkpoints; demos are reused (default runs/bench-suite)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demos, checkpoints, rows.jsonl and suite.png; demos are reused, and rows of the same settings (default runs/bench-suite)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="The figure: success per task against the expert's, sorted, coloured by group (default OUT/suite.png)."),
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
     json_out: bool = JsonOut,
 ) -> None:
-    """Collect demos, train and evaluate per task against the expert on the same seeds; targets pass/fail
+    """Collect demos, train and evaluate per task against the expert on the same seeds; the table by Meta-World
+    group; targets pass/fail. Resumable: a rerun with the same settings skips the tasks OUT/rows.jsonl has
     (settings: ilkit.bench.suite.SuiteConfig)."""
     from ilkit.bench.suite import SuiteConfig, run_suite
     from ilkit.config import save
 
+    check_plot_path(plot)
     names = [t for item in tasks or [] for t in parse_list(item, str, "--tasks")] or None
-    cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "demos": demos, "policy.head": policy, "seed": seed,
-                                              "out": str(out) if out else None})
+    group_names = [g for item in groups or [] for g in parse_list(item, str, "--group")] or None
+    cfg = resolve(SuiteConfig, config, sets, {"tasks": names, "groups": group_names, "demos": demos, "policy.head": policy,
+                                              "seed": seed, "out": str(out) if out else None})
+    if group_names and names is None:
+        cfg.tasks = None  # --group without --tasks runs the groups' tasks only, whatever the config file lists
     save(cfg, Path(cfg.out) / "bench.json")
-    rows, verdicts, text = run_suite(cfg, log=None if json_out else typer.echo)
-    _out({"bench": "suite", "rows": rows, "targets": verdicts}, json_out, text)
+    result, text = run_suite(cfg, log=None if json_out else typer.echo, plot=plot)
+    _out(result, json_out, text)
 
 
 @bench_app.command("interfaces", cls=LegacyCommand)

@@ -2,14 +2,22 @@
 
 Per task: collect N expert demos (seeds 0.., successful ones kept), train one policy, evaluate it on
 ``episodes`` seeded episodes (seeds 1000..) and the expert on the same seeds; report success, return and
-training wall time. Targets (from the issue), printed as pass/fail:
+training wall time. One recipe (this config) serves every task. ``tasks: [all]`` and ``groups`` select
+Meta-World's 50 tasks or its difficulty groups (``ilkit.bench.metaworld_tasks``); the report, the targets
+and the figure are ``ilkit.bench.suite_report``'s.
 
-- Meta-World: mean success >= 90% over the Meta-World tasks, from 10 demos each, <= 10 min training per task;
-- LunarLander: mean return >= 95% of the expert's, from 50 demos.
+Resumable: each task's row is appended to ``OUT/rows.jsonl`` (fsynced) as soon as it is measured, tagged
+with the recipe's key (``recipe_key``: a hash of every setting but ``tasks``, ``groups`` and ``out``). A
+rerun reuses the rows of its own recipe and runs only the tasks that have none, so a killed sweep
+continues where it stopped and a sweep of more tasks (``--group easy`` then ``--tasks all``) runs only the
+new ones. Rows of other recipes stay in the file and are not used; checkpoints of different recipes go to
+different folders (the key ends their names). One sweep at a time may write to an OUT.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -19,25 +27,21 @@ import gymnasium as gym
 
 from ilkit.algos import TrainConfig, train_ensemble, train_on_dataset
 from ilkit.algos.bc import check_settings
+from ilkit.bench import metaworld_tasks, suite_report
 from ilkit.collect.recorder import ensure_demos
+from ilkit.config import to_dict
+from ilkit.data.jsonl import append_jsonl, read_jsonl
 from ilkit.envs.registry import env_spec, make_env
 from ilkit.errors import IlkitError
 from ilkit.eval import evaluate_expert, evaluate_policy
-from ilkit.eval.report import table
 from ilkit.policies.config import PolicySpec
 
-METAWORLD_TASKS = ["metaworld/reach-v3", "metaworld/push-v3", "metaworld/door-open-v3",
-                   "metaworld/drawer-close-v3", "metaworld/button-press-v3"]
+ROWS_FILE = "rows.jsonl"
+PLOT_FILE = "suite.png"
+
+METAWORLD_TASKS = list(suite_report.DEFAULT_MW_TASKS)
 # pusht is not a default task (its expert plans, seconds an episode): add it with --tasks.
 DEFAULT_TASKS = [*METAWORLD_TASKS, "lunarlander"]
-COLUMNS = ["env", "policy", "demos", "success_rate", "expert_success_rate", "mean_return", "expert_mean_return",
-           "return_ratio", "train_seconds", "eval_episodes"]
-
-METAWORLD_TARGET = 0.90
-METAWORLD_TARGET_DEMOS = 10
-TRAIN_SECONDS_LIMIT = 600.0
-LUNAR_TARGET_RATIO = 0.95
-LUNAR_TARGET_DEMOS = 50
 METAWORLD_OBS = ("full", "relative")
 
 
@@ -49,8 +53,11 @@ def _suite_train() -> TrainConfig:
 class SuiteConfig:
     """What one ``ilkit bench suite`` run does (the training recipe is the same for every task)."""
 
-    tasks: list[str] = field(default_factory=lambda: list(DEFAULT_TASKS))
-    """ENV names to run."""
+    tasks: list[str] | None = None
+    """ENV names to run; ``all`` stands for Meta-World's 50 tasks (None: the five Meta-World tasks above and
+    lunarlander, or only ``groups`` where that names some)."""
+    groups: list[str] = field(default_factory=list)
+    """Meta-World difficulty groups whose tasks run too: easy, medium, hard, very-hard."""
     demos: int = 10
     """Expert demos per task."""
     policy: PolicySpec = field(default_factory=PolicySpec)
@@ -63,6 +70,10 @@ class SuiteConfig:
     metaworld_obs: str = "full"
     """What Meta-World policies read: ``full`` (the 39 numbers) or ``relative`` (the env's ``obs=relative``
     offsets, gripper and object orientation only: ``metaworld.RELATIVE_POLICY_DIMS``). Experts read the 39."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Env options of every task, for its demos, its policy's evaluation and the expert's (e.g. ``{obs: pixels,
+    image_size: 64}``: a camera image plus proprioception). The expert acts from the state whatever the
+    observation, so with ``obs: pixels`` its evaluation runs without pixels (the same episodes, no rendering)."""
     execute: str | None = None
     """Executor for evaluation (default: the policy's own, ``policy.execute``)."""
     episodes: int = 50
@@ -73,12 +84,20 @@ class SuiteConfig:
     ensemble: int = 1
     """Policies per task, trained from seeds seed..seed+N-1 and acting as one (``ilkit train``'s ``ensemble.members``)."""
     out: str = "runs/bench-suite"
-    """Where demos and checkpoints go (demos are reused when a directory already holds enough)."""
+    """Where demos, checkpoints, ``rows.jsonl`` and ``suite.png`` go (demos are reused when a directory already
+    holds enough; rows when they are of this recipe)."""
 
     def __post_init__(self) -> None:
         if self.demos < 1 or self.episodes < 1 or self.num_envs < 1 or self.ensemble < 1:
             raise IlkitError("demos, episodes, num_envs and ensemble must be >= 1")
         check_metaworld_obs(self.metaworld_obs)
+        for g in self.groups:
+            metaworld_tasks.check_group(g)
+        if "obs" in self.env_kwargs and self.metaworld_obs != "full":
+            raise IlkitError(f"bench suite: env_kwargs.obs={self.env_kwargs['obs']!r} and metaworld_obs={self.metaworld_obs!r} "
+                             "both choose the observation: set only one")
+        if self.tasks is not None and not self.tasks and not self.groups:
+            raise IlkitError("bench suite: tasks is empty and no groups are named: nothing to run")
         p = self.policy
         shape = dict(chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth, head_kwargs=p.head_kwargs)
         try:
@@ -87,6 +106,26 @@ class SuiteConfig:
         except IlkitError as e:
             raise IlkitError(f"bench suite: {e} (policy.head is for continuous-action tasks, discrete_policy for discrete ones)"
                              if "actions, not" in str(e) else f"bench suite: {e}") from None
+
+    def task_list(self) -> list[str]:
+        """The ENV names this run measures, in order (``all`` and ``groups`` expanded, each once)."""
+        tasks = self.tasks if self.tasks is not None else ([] if self.groups else list(DEFAULT_TASKS))
+        return metaworld_tasks.select(tasks, self.groups)
+
+
+def recipe_key(cfg: SuiteConfig) -> str:
+    """12 hex digits naming ``cfg``'s recipe: every setting but which tasks run (``tasks``, ``groups``), ``out``
+    and ``train.progress`` (a progress bar changes no result)."""
+    recipe = {k: v for k, v in to_dict(cfg).items() if k not in ("tasks", "groups", "out")}
+    recipe["train"].pop("progress", None)
+    return hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _observation(env_kwargs: dict[str, Any], relative: bool) -> str:
+    """The row's ``observation``: ``pixels``, ``relative`` or ``full``."""
+    if env_kwargs.get("obs") == "pixels":
+        return "pixels"
+    return "relative" if relative else "full"
 
 
 def _slug(env: str) -> str:
@@ -118,18 +157,24 @@ def _head_for(env: str, cfg: SuiteConfig) -> str:
 
 def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     """One row: collect, train, evaluate policy and expert on the same seeds."""
+    started = time.perf_counter()
     head = _head_for(env, cfg)
     root = Path(cfg.out) / _slug(env)
-    env_kwargs, obs_dims = metaworld_view(env, cfg.metaworld_obs)
+    view_kwargs, obs_dims = metaworld_view(env, cfg.metaworld_obs)
+    env_kwargs = {**cfg.env_kwargs, **view_kwargs}
+    observation = _observation(env_kwargs, obs_dims is not None)
+    expert_kwargs = ({k: v for k, v in env_kwargs.items() if k not in ("obs", "image_size")} if observation == "pixels"
+                     else env_kwargs)
     path = root / ("demos" + "".join(f"-{k}-{v}" for k, v in sorted(env_kwargs.items())))  # kept, topped up by later runs
     ds = ensure_demos(env, path, cfg.demos, seed=cfg.seed, env_kwargs=env_kwargs, num_envs=1)
+    demo_seconds = time.perf_counter() - started
     episodes = list(range(cfg.demos))  # exactly N demos even if the directory holds more
     tcfg = replace(cfg.train, seed=cfg.seed, progress=False)
     p = cfg.policy
     noise = f"-n{tcfg.obs_noise:g}" if tcfg.obs_noise else ""
     members = f"-e{cfg.ensemble}" if cfg.ensemble > 1 else ""
-    view = "-relative" if obs_dims is not None else ""
-    run_dir = root / f"run-{head}-d{cfg.demos}-k{p.chunk}-o{p.n_obs}-w{p.hidden}x{p.depth}-s{tcfg.steps}{noise}{members}{view}"
+    view = "" if observation == "full" else f"-{observation}"
+    run_dir = root / f"run-{head}-d{cfg.demos}-k{p.chunk}-o{p.n_obs}-w{p.hidden}x{p.depth}-s{tcfg.steps}{noise}{members}{view}-{recipe_key(cfg)}"
     shape = {**{k: v for k, v in asdict(p).items() if k != "head"}, "obs_dims": obs_dims}
     if cfg.ensemble > 1:
         policy, res = train_ensemble(ds, head, tcfg, cfg.ensemble, run_dir, episodes=episodes, **shape)
@@ -141,61 +186,54 @@ def run_task(env: str, cfg: SuiteConfig) -> dict[str, Any]:
     report, _ = evaluate_policy(policy, env, cfg.episodes, seed=eval_seed, execute=cfg.execute,
                                 num_envs=cfg.num_envs, parallel=parallel, env_kwargs=env_kwargs)
     expert, _ = evaluate_expert(env, cfg.episodes, seed=eval_seed, num_envs=cfg.num_envs, parallel=parallel,
-                                env_kwargs=env_kwargs)
+                                env_kwargs=expert_kwargs)
     return {
-        "env": env, "policy": head, "demos": cfg.demos,
+        "env": env, "group": metaworld_tasks.group_of(env), "policy": head, "demos": cfg.demos,
         "success_rate": report.success_rate, "mean_return": report.mean_return,
         "expert_success_rate": expert.success_rate, "expert_mean_return": expert.mean_return,
         "return_ratio": report.mean_return / expert.mean_return if expert.mean_return else None,
         "train_seconds": res.seconds, "eval_episodes": report.episodes,
         "train_steps": tcfg.steps, "ensemble": cfg.ensemble, "obs_noise": tcfg.obs_noise,
-        "observation": "relative" if obs_dims is not None else "full", "chunk": p.chunk, "n_obs": p.n_obs, "hidden": p.hidden, "depth": p.depth,
+        "observation": observation, "chunk": p.chunk, "n_obs": p.n_obs, "hidden": p.hidden, "depth": p.depth,
         "execute": report.execute,
-        "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "eval_seconds": time.perf_counter() - start,
+        "demo_steps": int(sum(ds.episodes[i].length for i in episodes)), "demo_seconds": demo_seconds,
+        "eval_seconds": time.perf_counter() - start, "task_seconds": time.perf_counter() - started,
+        "recipe": recipe_key(cfg),
     }
 
 
-def targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Pass/fail of the issue's targets, for the rows that measure them."""
-    out: list[dict[str, Any]] = []
-    mw = [r for r in rows if r["env"].startswith("metaworld/")]
-    if mw:
-        mean = sum(r["success_rate"] for r in mw) / len(mw)
-        slowest = max(r["train_seconds"] for r in mw)
-        demos = sorted({r["demos"] for r in mw})
-        applies = demos == [METAWORLD_TARGET_DEMOS] and len(mw) == len(METAWORLD_TASKS)
-        ok = mean >= METAWORLD_TARGET and slowest <= TRAIN_SECONDS_LIMIT
-        out.append({"target": f"Meta-World mean success >= {METAWORLD_TARGET:.0%} over the {len(METAWORLD_TASKS)} default tasks "
-                              f"from {METAWORLD_TARGET_DEMOS} demos, <= {TRAIN_SECONDS_LIMIT / 60:.0f} min training per task",
-                    "measured": f"{mean:.3f} over {len(mw)} tasks from {demos} demos, slowest training {slowest:.0f}s",
-                    "result": ("pass" if ok else "fail") if applies else "not measured (needs all default Meta-World tasks at 10 demos)"})
-    for r in rows:
-        if r["env"].startswith("lunarlander"):
-            ratio = r["return_ratio"]
-            applies = r["demos"] == LUNAR_TARGET_DEMOS
-            ok = ratio is not None and ratio >= LUNAR_TARGET_RATIO
-            out.append({"target": f"{r['env']}: mean return >= {LUNAR_TARGET_RATIO:.0%} of the expert's from {LUNAR_TARGET_DEMOS} demos",
-                        "measured": f"{ratio:.3f} of the expert's ({r['mean_return']:.1f} vs {r['expert_mean_return']:.1f}) from {r['demos']} demos"
-                        if ratio is not None else "expert mean return is 0",
-                        "result": ("pass" if ok else "fail") if applies else f"not measured (needs {LUNAR_TARGET_DEMOS} demos)"})
-    return out
-
-
-def run_suite(cfg: SuiteConfig, log: Any = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]], str]:
-    """Runs every task; returns rows, target verdicts and the text to print."""
-    for env in cfg.tasks:  # unknown names, and tasks no scripted expert can demonstrate, fail before any work
+def run_suite(cfg: SuiteConfig, log: Any = None, plot: str | Path | None = None) -> tuple[dict[str, Any], str]:
+    """Runs every task of ``cfg`` that ``OUT/rows.jsonl`` holds no row of this recipe for, appending each row as it
+    is measured, and writes the figure (``plot``, default ``OUT/suite.png``). Returns the JSON-ready result
+    (bench, config, recipe, rows in task order, groups, targets, sweep_seconds, plot, reused) and the text to print."""
+    tasks = cfg.task_list()
+    for env in tasks:  # unknown names, and tasks no scripted expert can demonstrate, fail before any work
         if env_spec(env).expert is None:
             raise IlkitError(f"bench suite: task {env!r} has no scripted expert to collect demos from")
-    rows = []
-    for env in cfg.tasks:
-        rows.append(run_task(env, cfg))
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / ROWS_FILE
+    kept = read_jsonl(path)  # every recipe's rows: append_jsonl rewrites the file as these (dropping a torn tail)
+    key = recipe_key(cfg)
+    done = {r["env"]: r for r in kept if r.get("recipe") == key and "env" in r}
+    rows, reused = [], []
+    for i, env in enumerate(tasks):
+        if env in done:
+            rows.append(done[env])
+            reused.append(env)
+            continue
+        row = run_task(env, cfg)
+        append_jsonl(path, row, kept)
+        kept.append(row)
+        rows.append(row)
         if log is not None:
-            log(table(rows[-1:], COLUMNS))
-    verdicts = targets(rows)
+            log(f"[{i + 1}/{len(tasks)}] {env}: success {row['success_rate']:.2f} (expert {row['expert_success_rate']:.2f}), "
+                f"training {row['train_seconds']:.0f} s, task {row['task_seconds']:.0f} s")
     p, t = cfg.policy, cfg.train
-    lines = [f"bench suite: {cfg.demos} demos, {t.steps} steps, obs noise {t.obs_noise:g}, chunk {p.chunk}, n_obs {p.n_obs}, "
-             f"Meta-World observation {cfg.metaworld_obs}, "
-             f"{cfg.episodes} evaluation episodes per task (seeds {1000 + cfg.seed}..)", table(rows, COLUMNS)]
-    lines += [f"{v['result'].upper() if v['result'] in ('pass', 'fail') else v['result']}: {v['target']} -- measured {v['measured']}"
-              for v in verdicts]
-    return rows, verdicts, "\n".join(lines)
+    header = (f"bench suite: {cfg.demos} demos, {p.head} {p.hidden}x{p.depth}, {t.steps} steps, obs noise {t.obs_noise:g}, "
+              f"chunk {p.chunk}, n_obs {p.n_obs}, Meta-World observation {_observation(cfg.env_kwargs, cfg.metaworld_obs == 'relative')}, "
+              f"{cfg.episodes} evaluation episodes per task (seeds {1000 + cfg.seed}..), recipe {key}")
+    result = {"bench": "suite", "config": to_dict(cfg), "recipe": key,
+              **suite_report.report(rows, Path(plot) if plot is not None else out / PLOT_FILE, header)}
+    result["reused"] = reused
+    return result, suite_report.render_text(header, result, reused, path)
