@@ -146,7 +146,7 @@ def test_resumption_skips_finished_rows_and_a_kill_between_rows_loses_nothing(tm
     monkeypatch.setattr(suite, "run_task", fake_task(calls))
     result, text = suite.run_suite(cfg)
     assert calls == tasks[2:] and result["reused"] == tasks[:2]
-    assert [r["env"] for r in result["rows"]] == tasks and "2 rows reused" in text
+    assert [r["env"] for r in result["rows"]] == tasks and "rows.jsonl: 2;" in text
     assert [json.loads(line)["env"] for line in rows_file.read_text().splitlines()] == tasks  # the torn tail is gone
     calls.clear()
     assert suite.run_suite(cfg)[0]["reused"] == tasks and calls == []  # finished: nothing runs
@@ -194,3 +194,24 @@ def test_the_figure_is_written(tmp_path):
     rows = [mw_row(t, s) for t, s in zip(metaworld_tasks.TASKS[::10], (0.2, 1.0, 0.6, 0.0, 0.9))]
     path = save_plot(rows + [{"env": "fork", "success_rate": 0.5, "expert_success_rate": 1.0}], tmp_path / "fig" / "suite.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 5000
+
+
+def test_env_kwargs_give_a_pixel_sweep_whose_expert_runs_without_pixels(tmp_path, monkeypatch):
+    from ilkit.data import Dataset
+
+    seen = {}
+    real = suite.evaluate_expert
+
+    def expert(env, episodes, **kw):
+        seen.update(kw["env_kwargs"])
+        return real(env, episodes, **kw)
+
+    monkeypatch.setattr(suite, "evaluate_expert", expert)
+    cfg = SuiteConfig(tasks=["fork"], demos=2, train=TrainConfig(steps=3, batch_size=8), episodes=1, out=str(tmp_path),
+                      policy=PolicySpec(hidden=16, depth=1, image_features=8), env_kwargs={"obs": "pixels", "image_size": 32})
+    r = run_task("fork", cfg)
+    assert r["observation"] == "pixels" and r["group"] is None and r["recipe"] == suite.recipe_key(cfg)
+    demos = Dataset(tmp_path / "fork" / "demos-image_size-32-obs-pixels")
+    assert demos.info.extra["env_kwargs"] == {"obs": "pixels", "image_size": 32} and "observation.image" in demos.info.features
+    assert seen == {} and r["expert_success_rate"] == 1.0  # the expert's episodes, without rendering
+    assert len(list((tmp_path / "fork").glob(f"run-*-pixels-{suite.recipe_key(cfg)}"))) == 1

@@ -230,10 +230,12 @@ def run_suite(cfg: SuiteConfig, log: Any = None, plot: str | Path | None = None)
             log(f"[{i + 1}/{len(tasks)}] {env}: success {row['success_rate']:.2f} (expert {row['expert_success_rate']:.2f}), "
                 f"training {row['train_seconds']:.0f} s, task {row['task_seconds']:.0f} s")
     p, t = cfg.policy, cfg.train
+    view = _observation(cfg.env_kwargs, cfg.metaworld_obs == "relative")
     header = (f"bench suite: {cfg.demos} demos, {p.head} {p.hidden}x{p.depth}, {t.steps} steps, obs noise {t.obs_noise:g}, "
-              f"chunk {p.chunk}, n_obs {p.n_obs}, Meta-World observation {_observation(cfg.env_kwargs, cfg.metaworld_obs == 'relative')}, "
+              f"chunk {p.chunk}, n_obs {p.n_obs}, Meta-World observation {view}, "
               f"{cfg.episodes} evaluation episodes per task (seeds {1000 + cfg.seed}..), recipe {key}")
+    title = f"{p.head}, {view} observation, {cfg.demos} demos, {cfg.episodes} episodes a task"
     result = {"bench": "suite", "config": to_dict(cfg), "recipe": key,
-              **suite_report.report(rows, Path(plot) if plot is not None else out / PLOT_FILE, header)}
+              **suite_report.report(rows, Path(plot) if plot is not None else out / PLOT_FILE, title)}
     result["reused"] = reused
     return result, suite_report.render_text(header, result, reused, path)

@@ -127,7 +127,7 @@ def _short(env: str) -> str:
 
 def save_plot(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> Path:
     """Bars of the policy's success per task, sorted by it (highest first), coloured by group, each over a grey
-    bar of the expert's success on the same seeds; saved to ``path``."""
+    bar of the expert's success on the same seeds; ``title`` and the means above; saved to ``path``."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
@@ -141,12 +141,16 @@ def save_plot(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> 
            color=[GROUP_COLOURS.get(metaworld_tasks.group_of(r["env"]), "tab:gray") for r in order])
     ax.set_xticks(x, [_short(r["env"]) for r in order], rotation=90, fontsize=7)
     ax.set_xlim(-0.6, len(order) - 0.4)
-    ax.set_ylim(0, 1.05)
+    ax.set_ylim(0, 1.22)  # the band above 1 holds the legend
+    ax.set_yticks([0, 0.2, 0.4, 0.6, 0.8, 1.0])
     ax.set_ylabel("success rate")
     present = {metaworld_tasks.group_of(r["env"]) for r in order}
     handles = [Patch(color=c, label=g or "other") for g, c in GROUP_COLOURS.items() if g in present]
-    ax.legend(handles=[*handles, Patch(color="0.82", label="expert")], fontsize=7, loc="lower left", ncol=len(handles) + 1)
-    ax.set_title(title, fontsize=8)
+    ax.legend(handles=[*handles, Patch(color="0.82", label="expert")], fontsize=7, loc="upper center", ncol=len(handles) + 1,
+              frameon=False)
+    mean = sum(r["success_rate"] for r in order) / len(order)
+    expert = sum(r["expert_success_rate"] for r in order) / len(order)
+    ax.set_title(f"{title}{': ' if title else ''}mean {mean:.2f} (expert {expert:.2f}) over {len(order)} tasks", fontsize=8)
     return save_figure(fig, path, dpi=110)
 
 
@@ -158,15 +162,16 @@ def render_text(header: str, result: dict[str, Any], reused: list[str], rows_fil
     if result["groups"]:
         lines += ["", "by group (means over tasks; within_expert: tasks at most 0.05 below the expert):",
                   table([{**g, "tasks": f"{g['tasks']}/{g['of']}"} for g in result["groups"]], GROUP_COLUMNS)]
-    lines.append(f"sweep time {hours:.2f} h over {len(rows)} tasks (demos + training + evaluation, summed over runs); "
-                 f"{len(reused)} rows reused from {rows_file}; plot {result['plot']}")
+    lines.append(f"sweep time {hours:.2f} h ({result['sweep_seconds']:.0f} s) over {len(rows)} tasks (demos + training + "
+                 f"evaluation, summed over runs); rows reused from {rows_file}: {len(reused)}; plot {result['plot']}")
     lines += [f"{v['result'].upper() if v['result'] in ('pass', 'fail') else v['result']}: {v['target']} -- measured {v['measured']}"
               for v in result["targets"]]
     return "\n".join(lines)
 
 
 def report(rows: list[dict[str, Any]], plot: Path, title: str = "") -> dict[str, Any]:
-    """The JSON-ready report of ``rows`` (rows, groups, targets, sweep_seconds, plot), writing the figure to ``plot``."""
+    """The JSON-ready report of ``rows`` (rows, groups, targets, sweep_seconds, plot), writing the figure (``title``
+    above it) to ``plot``."""
     save_plot(rows, plot, title)
     return {"rows": rows, "groups": group_table(rows), "targets": targets(rows),
             "sweep_seconds": sum(r.get("task_seconds") or 0.0 for r in rows), "plot": str(plot)}
