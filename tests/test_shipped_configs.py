@@ -17,7 +17,8 @@ from ilkit.config import from_dict, read_file
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
-           "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, "bench/dagger": BenchConfig,
+           "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, **{f"bench/{n}": SuiteConfig for n in (
+               "metaworld-50", "metaworld-50-full", "metaworld-50-flow", "metaworld-pixels")}, "bench/dagger": BenchConfig,
            "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,
            "bench/storage": StorageConfig}
 
