@@ -12,7 +12,9 @@ from ilkit.bench.interfaces import InterfacesConfig
 from ilkit.bench.multimodal import MultimodalConfig
 from ilkit.bench.recorder import RecorderConfig
 from ilkit.bench.storage import StorageConfig
+from ilkit.bench.speed import SpeedConfig
 from ilkit.bench.suite import SuiteConfig
+from ilkit.bench.visuomotor import VisuomotorConfig
 from ilkit.cli import DemoConfig
 from ilkit.config import from_dict, read_file
 
@@ -21,7 +23,8 @@ CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compound
            "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, **{f"bench/{n}": SuiteConfig for n in (
                "metaworld-50", "metaworld-50-full", "metaworld-50-flow", "metaworld-pixels")}, "bench/dagger": BenchConfig,
            "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,
-           "bench/storage": StorageConfig, "bench/delay": DelayConfig}
+           "bench/storage": StorageConfig, "bench/delay": DelayConfig, "bench/speed": SpeedConfig,
+           **{f"bench/{n}": VisuomotorConfig for n in ("pusht", "fork-pixels", "person-in-view")}}
 
 
 def config_class(path: Path) -> type:
@@ -35,7 +38,7 @@ def test_a_shipped_config_loads(path):
     data.pop("envs", None) if config_class(path) is BenchConfig else None  # bench dagger takes its envs beside its config
     cfg = from_dict(config_class(path), data, str(path))
     assert all(getattr(cfg, k) == (tuple(v) if isinstance(v, list) and isinstance(getattr(cfg, k), tuple) else v)
-               for k, v in data.items() if not isinstance(v, dict))
+               for k, v in data.items() if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict)))
 
 
 def test_every_figure_in_results_names_a_shipped_config():

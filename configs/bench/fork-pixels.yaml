@@ -2,7 +2,7 @@
 # ilkit bench visuomotor --config configs/bench/fork-pixels.yaml --json
 env: fork
 demos: 100
-heads: [mse, mdn, flow, diffusion]
+heads: [mse, mdn, flow]
 conditions:
   - {name: pixels, demo_env_kwargs: {obs: pixels, image_size: 48}}
 policy: {chunk: 8, execute: open-loop, hidden: 128, depth: 2, encoder: conv, image_features: 32}

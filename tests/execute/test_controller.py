@@ -115,10 +115,13 @@ def test_runner_drives_a_bare_policy_through_its_executor(bc_k1):
 
 
 def test_no_code_turns_chunks_into_actions_outside_the_executor():
-    """Only the controller (and the contract's own checker) may call predict_action_chunk in the package;
+    """Only the controller (and the contract's own checker, the speed bench's timer, the diagnosis's reading of a
+    point estimate at dataset states) may call predict_action_chunk in the package;
     an ensemble combines its members' chunks into one chunk, which still goes through the controller."""
     root = Path(__file__).resolve().parents[2] / "src" / "ilkit"
-    allowed = {"execute/controller.py", "policies/policy.py", "policies/check.py", "policies/ensemble.py"}
+    allowed = {"execute/controller.py", "policies/policy.py", "policies/check.py", "policies/ensemble.py",
+               "bench/speed.py",  # times one decision; never acts
+               "eval/diagnose.py"}  # reads a point estimate's chunk at dataset states; never acts
     offenders = []
     for path in root.rglob("*.py"):
         rel = path.relative_to(root).as_posix()
