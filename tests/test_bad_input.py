@@ -277,7 +277,7 @@ CASES: list[tuple[list[str], str]] = [
     (["record", "fork", "--out", "{new}", "--mode", "wat"], "mode"),
     (["record", "fork", "--out", "{new}", "--device", "wat"], "device"),
     (["record", "fork", "--out", "{new}", "--ui", "wat"], "ui"),
-    (["record", "fork", "--port", "9000"], "--port set where the web page is served: add --ui web"),
+    (["record", "fork", "--set", "port=9000"], "port and host set where the web page is served: add --ui web"),
     (["record", "fork"], "give --out DIR"),
     (["record", "nope", "--out", "{new}"], "unknown env 'nope'"),
     (["record", "fork", "--out", "{new}", "--config", "{unknown_key_config}"], "unknown setting bogus_key"),

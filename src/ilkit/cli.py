@@ -67,24 +67,21 @@ def record(
     resume: bool = typer.Option(False, "--resume", help="Append to the dataset at --out; seeds go on from its episode count."),
     keys: bool = typer.Option(False, "--keys", help="Print the key table (with --json: {\"keys\": {...}}) and exit."),
     screenshot: Optional[Path] = typer.Option(None, "--screenshot", help="Save the window as a PNG after its first frames."),
-    ui: Optional[str] = typer.Option(None, "--ui", help="window (pygame, default) or web (a local web page; prints its URL)."),
-    port: Optional[int] = typer.Option(None, "--port", help="--ui web: the port served (default 8765; 0: a free one)."),
-    host: Optional[str] = typer.Option(None, "--host", help="--ui web: the address served (default 127.0.0.1; any other needs the printed token)."),
+    ui: Optional[str] = typer.Option(None, "--ui", help="window (pygame, default) or web (a local web page; prints its URL; --set port=8765, --set host=127.0.0.1: any other address needs the printed token)."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
     json_out: bool = JsonOut,
 ) -> None:
     """Record demonstrations by hand in a window or a browser: teleop, kinesthetic or puppet (settings: ilkit.collect.record.RecordConfig)."""
-    from ilkit.collect.record import RecordConfig, key_table_for, record as run_record
+    from ilkit.collect.record import DEFAULT_HOST, DEFAULT_PORT, RecordConfig, key_table_for, record as run_record
     from ilkit.envs.registry import parse_env_kwargs
 
     cfg = resolve(RecordConfig, config, sets, {"env": env, "mode": mode, "device": device, "episodes": episodes, "operator": operator,
                                                "fps": fps, "resume": resume or None, "env_kwargs": parse_env_kwargs(env_kwargs) or None,
-                                               "ui": ui, "port": port, "host": host})
-    if cfg.ui != "web" and (port is not None or host is not None):
-        raise IlkitError(f"{' and '.join(n for n, v in (('--port', port), ('--host', host)) if v is not None)} set where the web page "
-                         "is served: add --ui web")
+                                               "ui": ui})
+    if cfg.ui != "web" and (cfg.port != DEFAULT_PORT or cfg.host != DEFAULT_HOST):
+        raise IlkitError("port and host set where the web page is served: add --ui web")
     if keys:
         table = key_table_for(cfg.env, cfg.device, cfg.mode, env_kwargs=cfg.env_kwargs)
         obj: dict = {"keys": table.to_json()}

@@ -175,8 +175,8 @@ def browser():
 
 
 def start(args: list[str]) -> tuple[subprocess.Popen, str]:
-    """``ilkit record ... --ui web --port 0 --json`` and the URL it prints."""
-    proc = subprocess.Popen([*ILKIT, "record", *args, "--ui", "web", "--port", "0", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    """``ilkit record ... --ui web --set port=0 --json`` and the URL it prints."""
+    proc = subprocess.Popen([*ILKIT, "record", *args, "--ui", "web", "--set", "port=0", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=dict(os.environ, SDL_VIDEODRIVER="dummy"))
     lines: queue.Queue[str] = queue.Queue()
     threading.Thread(target=lambda: lines.put(proc.stderr.readline()), daemon=True).start()

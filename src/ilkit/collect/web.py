@@ -116,7 +116,7 @@ class WebScreen:
     def __init__(self, title: str, frame_shape: tuple[int, int], scale: float = 2.0, *, host: str = DEFAULT_HOST,
                  port: int = DEFAULT_PORT, wait: bool = True, announce: Callable[[str], None] | None = None) -> None:
         if not 0 <= int(port) <= 65535:
-            raise IlkitError(f"--port {port}: use 0 (a free port) to 65535")
+            raise IlkitError(f"port {port}: use 0 (a free port) to 65535")
         self.title, self.scale, self.wait = title, float(scale), wait
         self.frame_h, self.frame_w = int(frame_shape[0]), int(frame_shape[1])
         self.loopback = is_loopback(host)
@@ -139,8 +139,8 @@ class WebScreen:
         try:
             self.server = ThreadingHTTPServer((host, int(port)), _handler(self))
         except OSError as e:
-            raise IlkitError(f"--host {host} --port {port}: cannot serve there ({e.strerror or e}); "
-                             f"{'--port 0 picks a free port' if e.errno == errno.EADDRINUSE else 'use an address of this machine'}") from None
+            raise IlkitError(f"host {host} port {port}: cannot serve there ({e.strerror or e}); "
+                             f"{'--set port=0 picks a free port' if e.errno == errno.EADDRINUSE else 'use an address of this machine'}") from None
         self.server.daemon_threads = True
         self.port = int(self.server.server_address[1])
         shown = "127.0.0.1" if self.loopback else host
