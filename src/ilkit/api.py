@@ -16,10 +16,13 @@ from dataclasses import asdict, fields, is_dataclass
 from pathlib import Path
 from typing import Any, Callable, TypeVar
 
-from ilkit.algos.bc import BCConfig, EnsembleConfig, TrainConfig, TrainResult, check_settings, train_ensemble, train_on_dataset
+from ilkit.algos.bc import (BCConfig, EnsembleConfig, TrainConfig, TrainResult, check_settings, finished_run, train_ensemble,
+                            train_on_dataset)
 from ilkit.algos.dagger import DaggerConfig, DaggerRun
 from ilkit.config import from_dict, save, set_path, to_dict
+from ilkit.config import load as load_config
 from ilkit.data import Dataset
+from ilkit.data.jsonl import read_json_object, write_json
 from ilkit.errors import IlkitError
 from ilkit.eval.evaluate import EvalConfig, EvalReport, evaluate_expert, evaluate_policy
 from ilkit.policies import Ensemble, Policy, PolicySpec, load_policy
@@ -27,6 +30,8 @@ from ilkit.policies.checkpoint import read_config
 from ilkit.rollout.runner import EpisodeResult
 
 T = TypeVar("T")
+TRAIN_JSON = "train.json"
+RESUME_JSON = "resume.json"
 
 
 def configure(cls: type[T], config: T | None, settings: dict[str, Any], where: str,
@@ -50,7 +55,9 @@ def train(dataset: str | Path | Dataset, out: str | Path | None = None, *, confi
           **settings: Any) -> tuple[Policy | Ensemble, TrainResult]:
     """Behaviour cloning on ``dataset`` (``ilkit train``): returns the trained policy (an ``Ensemble`` with
     ``members`` > 1) and its ``TrainResult``. With ``out`` (a new or empty directory) the run is saved there:
-    the checkpoint, metrics.csv and train.json (the resolved ``BCConfig``), as ``ilkit train --out`` saves it.
+    train.json (the resolved ``BCConfig``) and resume.json (the dataset) first, a checkpoint every
+    ``checkpoint_every`` steps while it trains (``resume_train(out)`` goes on from it after a kill), then
+    the policy, metrics.csv and config.json (last: the run is finished), as ``ilkit train --out`` saves it.
     ``settings``: fields of ``BCConfig``'s parts, e.g. ``policy="mdn", chunk=8, steps=500, batch_size=64``."""
     cfg = configure(BCConfig, config, settings, "ilkit.train",
                     {"policy": PolicySpec, "train": TrainConfig, "ensemble": EnsembleConfig})
@@ -59,18 +66,44 @@ def train(dataset: str | Path | Dataset, out: str | Path | None = None, *, confi
                    head_kwargs=p.head_kwargs)
     if out is not None:
         out = Path(out)
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):  # never mix a new run with old files
+        leftovers = {RESUME_JSON, f".{RESUME_JSON}.tmp", f"{RESUME_JSON}.tmp", f"{TRAIN_JSON}.tmp"}  # a kill before train.json
+        if out.exists() and (not out.is_dir() or any(p.name not in leftovers for p in out.iterdir())):  # never mix a new run with old files
+            hint = f", or continue it with --resume {out}" if (out / TRAIN_JSON).is_file() and not finished_run(out) else ""
             raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: "
-                             f"choose another --out or remove it")
+                             f"choose another --out or remove it{hint}")
     ds = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / RESUME_JSON, {"dataset": str(ds.root.resolve())})
+        save(cfg, out / TRAIN_JSON)  # last: a folder with train.json is a run that --resume continues
+    return _fit(ds, out, cfg, resume=False)
+
+
+def resume_train(run: str | Path) -> tuple[Policy | Ensemble, TrainResult]:
+    """Continues the ``ilkit train`` run in ``run`` (``ilkit train --resume RUN``) after a kill: its settings
+    from train.json, its dataset from resume.json, the weights and all training state from its latest
+    checkpoint (from step 0 without one); returns what ``train`` returns, the same weights as a run never
+    stopped. Errors: not a run directory, a finished run, a dataset changed since the run started."""
+    run = Path(run)
+    for name in (TRAIN_JSON, RESUME_JSON):
+        if not (run / name).is_file():
+            raise IlkitError(f"--resume {run}: no {name} there (not a run of ilkit train, or one made before "
+                             "ilkit train could resume)")
+    if finished_run(run):
+        raise IlkitError(f"--resume {run}: the run has finished (config.json is written); nothing to resume")
+    cfg = load_config(BCConfig, run / TRAIN_JSON)
+    where = read_json_object(run / RESUME_JSON, f"--resume {run}: {RESUME_JSON}").get("dataset")
+    if not isinstance(where, str):
+        raise IlkitError(f"--resume {run}: {RESUME_JSON} has no 'dataset' path")
+    return _fit(Dataset(where), run, cfg, resume=True)
+
+
+def _fit(ds: Dataset, out: Path | None, cfg: BCConfig, *, resume: bool) -> tuple[Policy | Ensemble, TrainResult]:
+    p = cfg.policy
     shape = {k: v for k, v in asdict(p).items() if k != "head"}
     if cfg.ensemble.members > 1:
-        policy, result = train_ensemble(ds, p.head, cfg.train, cfg.ensemble.members, out, combine=cfg.ensemble.combine, **shape)
-    else:
-        policy, result = train_on_dataset(ds, p.head, cfg.train, out, **shape)
-    if out is not None:
-        save(cfg, out / "train.json")
-    return policy, result
+        return train_ensemble(ds, p.head, cfg.train, cfg.ensemble.members, out, combine=cfg.ensemble.combine, resume=resume, **shape)
+    return train_on_dataset(ds, p.head, cfg.train, out, resume=resume, **shape)
 
 
 def evaluate(policy: str | Path | Policy | Ensemble | None = None, env: str | None = None, *,

@@ -7,6 +7,7 @@ printed is one JSON object.
 
 from __future__ import annotations
 
+import errno
 import logging
 from dataclasses import dataclass
 import os
@@ -36,19 +37,30 @@ def collect(
     episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes to keep (default 50)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="First env seed; episode i uses seed+i (default 0)."),
     num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Envs run in parallel, one process each (default 1: in this process)."),
+    resume: bool = typer.Option(False, "--resume", help="Continue a killed collect: bring the dataset at --out up to --episodes "
+                                "in all, on the seeds after the highest it holds."),
     env_kwargs: Optional[list[str]] = EnvKwargs,
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
     json_out: bool = JsonOut,
 ) -> None:
     """Record expert demonstrations into a crash-safe dataset (settings: ilkit.collect.CollectConfig)."""
-    from ilkit.collect.recorder import CollectConfig, collect as run_collect
+    from ilkit.collect.recorder import CollectConfig, collect as run_collect, ensure_demos
     from ilkit.envs.registry import parse_env_kwargs
 
     cfg = resolve(CollectConfig, config, sets, {"env": env, "episodes": episodes, "seed": seed, "num_envs": num_envs,
                                                 "env_kwargs": parse_env_kwargs(env_kwargs) or None})
     if cfg.num_envs < 1:
         raise IlkitError(f"--num-envs must be >= 1, got {cfg.num_envs}")
+    if resume:
+        from ilkit.data import Dataset
+
+        before = len(Dataset(out)) if (out / "meta" / "info.json").is_file() else 0
+        ds = ensure_demos(cfg.env, out, cfg.episodes, seed=cfg.seed, env_kwargs=cfg.env_kwargs, expert=cfg.expert, keep=cfg.keep,
+                          num_envs=cfg.num_envs, parallel=cfg.num_envs > 1, action_noise=cfg.action_noise)
+        obj = {"dataset": str(out), "kept": len(ds) - before, "episodes": len(ds)}
+        _out(obj, json_out, f"collected {len(ds) - before} more episodes into {out} (it holds {len(ds)})")
+        return
     rep = run_collect(cfg.env, out, cfg.episodes, seed=cfg.seed, expert=cfg.expert, keep=cfg.keep, env_kwargs=cfg.env_kwargs,
                       num_envs=cfg.num_envs, parallel=cfg.num_envs > 1, action_noise=cfg.action_noise)
     obj = {"dataset": str(rep.dataset), "kept": rep.kept, "attempts": rep.attempts, "successes": rep.successes}
@@ -168,24 +180,39 @@ def edit(
 
 @app.command(cls=LegacyCommand)
 def train(
-    dataset: Path = typer.Argument(..., help="Dataset directory."),
-    out: Path = typer.Option(..., "--out", help="Run directory for the checkpoint, metrics.csv and train.json."),
+    dataset: Optional[Path] = typer.Argument(None, help="Dataset directory (omit with --resume: the run's own)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Run directory for the checkpoint, metrics.csv and train.json."),
     policy: Optional[str] = typer.Option(None, "--policy", help="Head: mse, gaussian, mdn, categorical, ar, diffusion, flow (policy.head)."),
     chunk: Optional[int] = typer.Option(None, "--chunk", help="Actions per prediction k (policy.chunk)."),
     steps: Optional[int] = typer.Option(None, "--steps", help="Gradient steps (train.steps)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Training seed (train.seed)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Default executor stored in the checkpoint (policy.execute)."),
+    resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this killed run from its latest checkpoint "
+                                          "(train.checkpoint_every steps apart), with its saved settings."),
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
     json_out: bool = JsonOut,
 ) -> None:
-    """Train a behaviour-cloning policy (or an ensemble) on a dataset (settings: ilkit.algos.bc.BCConfig)."""
+    """Train a behaviour-cloning policy (or an ensemble) on a dataset (settings: ilkit.algos.bc.BCConfig; resumable)."""
     from ilkit.algos.bc import BCConfig
-    from ilkit.api import train as run_train
+    from ilkit.api import resume_train, train as run_train
 
-    cfg = resolve(BCConfig, config, sets, {"policy.head": policy, "policy.chunk": chunk, "train.steps": steps, "train.seed": seed,
-                                           "policy.execute": execute})
-    _, res = run_train(dataset, out, config=cfg)
+    if resume is not None:
+        given = [name for name, v in (("DATASET", dataset), ("--out", out), ("--policy", policy), ("--chunk", chunk), ("--steps", steps),
+                                      ("--seed", seed), ("--execute", execute), ("--config", config), ("--set", sets)) if v]
+        if given:
+            raise IlkitError(f"--resume {resume} continues with the run's saved settings (RUN/train.json) and dataset; "
+                             f"drop {', '.join(given)}")
+        from ilkit.config import load
+
+        _, res = resume_train(resume)
+        cfg, out = load(BCConfig, resume / "train.json"), resume
+    else:
+        if dataset is None or out is None:
+            raise IlkitError("give DATASET and --out RUN (or --resume RUN)")
+        cfg = resolve(BCConfig, config, sets, {"policy.head": policy, "policy.chunk": chunk, "train.steps": steps, "train.seed": seed,
+                                               "policy.execute": execute})
+        _, res = run_train(dataset, out, config=cfg)
     p = cfg.policy
     obj = {"run": str(out), "policy": p.head, "steps": cfg.train.steps, "final_loss": res.losses[-1], "ensemble": cfg.ensemble.members,
            "train_seconds": res.seconds, "samples_per_s": res.samples_per_second}
@@ -379,12 +406,19 @@ def main() -> None:
     except Exception as e:  # noqa: BLE001 - anything else is a bug or an unforeseen input: still one line
         if _is_click_error(e):
             _click_error(e)
+        if isinstance(e, OSError) and e.errno in _DISK_ERRORS:
+            typer.echo(_error_line(_command_path(sys.argv[1:]), f"{str(e.filename) + ': ' if e.filename else ''}{e.strerror or e}"), err=True)
+            sys.exit(2)
         if os.environ.get("ILKIT_TRACEBACK"):
             raise
         first = (str(e).splitlines() or [""])[0][:300]
         typer.echo(f"ilkit: internal error: {type(e).__name__}: {first} (rerun with ILKIT_TRACEBACK=1 for the traceback)", err=True)
         sys.exit(1)
     sys.exit(rc if isinstance(rc, int) else 0)
+
+
+_DISK_ERRORS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM}
+"""A disk full, a file-size limit, a read-only or forbidden place: the machine's state, not a bug, so one line and exit 2."""
 
 
 def _command_path(args: list[str]) -> str:

@@ -6,7 +6,9 @@ The trainer knows only ``policy.compute_loss(batch)``; every head trains through
 from __future__ import annotations
 
 import csv
+import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -15,6 +17,7 @@ from typing import Any, Callable
 import torch
 from tqdm import tqdm
 
+from ilkit.algos import train_state as ts
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.normalizer import Normalizer
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, is_image
@@ -56,6 +59,9 @@ class TrainConfig:
     """Steps between metric rows in metrics.csv."""
     progress: bool = True
     """Show a progress bar (only on a terminal)."""
+    checkpoint_every: int = 500
+    """Steps between resumable checkpoints (RUN/train_state.safetensors: weights, optimizer, schedule, EMA,
+    every RNG, the metrics so far; ``ilkit train --resume RUN`` goes on from the latest). 0: none."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1:
@@ -66,6 +72,8 @@ class TrainConfig:
             raise IlkitError(f"lr must be > 0, got {self.lr}")
         if not self.obs_noise >= 0:
             raise IlkitError(f"obs_noise must be >= 0, got {self.obs_noise}")
+        if self.checkpoint_every < 0:
+            raise IlkitError(f"checkpoint_every must be >= 0 (0: no checkpoints), got {self.checkpoint_every}")
 
 
 @dataclass
@@ -111,8 +119,14 @@ def lr_factor(step: int, warmup: int, total: int) -> float:
 
 
 def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | Path | None = None,
-          sampler: Sampler | None = None, extra: dict[str, Any] | None = None) -> TrainResult:
-    """Trains ``policy`` in place on ``windows``; writes metrics.csv (and a checkpoint) into ``out_dir``."""
+          sampler: Sampler | None = None, extra: dict[str, Any] | None = None, *, resume: bool = False) -> TrainResult:
+    """Trains ``policy`` in place on ``windows``; writes metrics.csv (and a checkpoint) into ``out_dir``.
+
+    With ``out_dir`` and ``config.checkpoint_every`` > 0 the training state is saved there every
+    ``checkpoint_every`` steps (``ilkit.algos.train_state``) and removed once the final files are
+    written; ``resume=True`` goes on from that state (from step 0 if there is none) and ends with the
+    same weights, losses and metrics rows as a run never stopped (timings aside). Errors: a checkpoint of
+    other settings, another policy or other data than this call's."""
     gen = torch.Generator().manual_seed(config.seed)
     sampler = sampler or (lambda b, g: torch.randint(0, len(windows), (b,), generator=g))
     opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -120,11 +134,22 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     ema = [p.detach().clone() for p in policy.parameters()] if config.ema > 0 else None
     rows: list[dict[str, float]] = []
     losses: list[float] = []
-    writer = _tensorboard(out_dir)
+    every = config.checkpoint_every if out_dir is not None else 0
+    scalars = {"config": _json(asdict(replace(config, progress=True))), "extra": _data_identity(extra or {}), "windows": len(windows)}
+    first, before = 0, 0.0
+    state = ts.load_state(out_dir) if resume and out_dir is not None else None
+    if state is not None:
+        _check_resumable(state, scalars, Path(out_dir))  # type: ignore[arg-type]
+        try:
+            losses, rows = ts.restore(state, policy, opt, sched, ema, gen)
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise IlkitError(f"run {out_dir}: {ts.STATE} does not fit this policy ({str(e).splitlines()[0][:200]})") from None
+        first, before = state.step, float(state.meta["seconds"])
+    writer = _tensorboard(out_dir, purge_step=first if resume else None)
     policy.train()
-    start = time.perf_counter()
-    bar = tqdm(range(config.steps), disable=None if config.progress else True, desc=f"train {policy.config.head}",
-               unit="step", dynamic_ncols=True)
+    start = time.perf_counter() - before
+    bar = tqdm(range(first, config.steps), disable=None if config.progress else True, desc=f"train {policy.config.head}",
+               unit="step", dynamic_ncols=True, initial=first, total=config.steps)
     for step in bar:
         batch = windows.batch(sampler(config.batch_size, gen))
         loss, metrics = policy.compute_loss(batch, obs_noise=config.obs_noise)
@@ -151,6 +176,10 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
                 for k, v in row.items():
                     if k != "step":
                         writer.add_scalar(k, v, step)
+        if every and (step + 1) % every == 0 and step + 1 < config.steps:
+            done = ts.capture(step + 1, policy, opt, sched, ema, gen, losses, rows, time.perf_counter() - start, scalars)
+            ts.save_state(done, out_dir)  # type: ignore[arg-type]
+            _write_csv(Path(out_dir) / "metrics.csv", rows)  # type: ignore[arg-type]
     seconds = time.perf_counter() - start
     if ema is not None:
         with torch.no_grad():
@@ -163,12 +192,40 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     if out_dir is not None:
         _write_csv(Path(out_dir) / "metrics.csv", rows)
         save_policy(policy, out_dir, {"train": asdict(config), "train_seconds": seconds, **(extra or {})})
+        ts.remove_state(out_dir)  # config.json, written last, marks the run finished
     return result
+
+
+def _check_resumable(state: ts.TrainState, scalars: dict[str, Any], run: Path) -> None:
+    """One-line error when ``state`` was saved by a run of other settings or on other data."""
+    for key, what in (("config", "train settings"), ("windows", "training windows (data)"), ("extra", "dataset")):
+        if state.meta.get(key) != scalars[key]:
+            have, want = state.meta.get(key), scalars[key]
+            if isinstance(have, dict) and isinstance(want, dict):
+                diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+                detail = ", ".join(f"{k}: {have.get(k)!r} then, {want.get(k)!r} now" for k in diff[:3])
+            else:
+                detail = f"{have!r} then, {want!r} now"
+            raise IlkitError(f"run {run}: {ts.STATE} was saved with other {what} ({detail[:300]}); "
+                             "resume it unchanged or start a new run")
+
+
+def _json(obj: Any) -> Any:
+    """``obj`` as it reads back from JSON (tuples become lists), for comparing with a saved state."""
+    return json.loads(json.dumps(obj))
+
+
+def _data_identity(extra: dict[str, Any]) -> Any:
+    """``extra`` without the dataset's path (a resume may name the same dataset from another directory)."""
+    out = _json(extra)
+    if isinstance(out.get("dataset"), dict):
+        out["dataset"].pop("path", None)
+    return out
 
 
 def fit_policy(steps: StepArrays, info: DatasetInfo, spec: PolicySpec, config: TrainConfig,
                out_dir: str | Path | None = None, *, init: Policy | None = None, sampler: Sampler | None = None,
-               extra: dict[str, Any] | None = None) -> tuple[Policy, TrainResult]:
+               extra: dict[str, Any] | None = None, resume: bool = False) -> tuple[Policy, TrainResult]:
     """The BC recipe on loaded ``steps`` of a dataset with schema ``info``: fit the normalizer, build the
     policy of ``spec`` (or, with ``init``, continue from that policy, its observation statistics refit to
     ``steps`` and its first layer rescaled to compute the same function), build windows, train, save.
@@ -184,32 +241,39 @@ def fit_policy(steps: StepArrays, info: DatasetInfo, spec: PolicySpec, config: T
         policy = build_policy(pcfg, fit_normalizer(steps, pcfg.discrete))
         policy.fit_data(torch.from_numpy(steps.action))
     windows = Windows(steps, n_obs=policy.config.n_obs, chunk=policy.config.chunk)
-    return policy, train(policy, windows, config, out_dir, sampler=sampler, extra=extra)
+    return policy, train(policy, windows, config, out_dir, sampler=sampler, extra=extra, resume=resume)
 
 
 def train_on_dataset(dataset: Dataset, head: str, config: TrainConfig, out_dir: str | Path | None = None,
-                     episodes: list[int] | None = None, **policy_overrides: Any) -> tuple[Policy, TrainResult]:
+                     episodes: list[int] | None = None, *, resume: bool = False,
+                     **policy_overrides: Any) -> tuple[Policy, TrainResult]:
     """BC on ``dataset`` (or its ``episodes``) with a ``head`` policy whose other ``PolicySpec`` fields are
-    ``policy_overrides``; saved into ``out_dir`` with the dataset it came from."""
+    ``policy_overrides``; saved into ``out_dir`` with the dataset it came from (``resume``: see ``train``)."""
     steps = dataset.load_steps(episodes)
     extra = {"dataset": {"path": str(dataset.root), "env_id": dataset.info.env_id,
                          "env_kwargs": dataset.info.extra.get("env_kwargs", {}), "episodes": len(steps.metas),
                          "steps": int(len(steps.action)), "features": {k: f.to_json() for k, f in dataset.info.features.items()}}}
-    return fit_policy(steps, dataset.info, PolicySpec(head=head, **policy_overrides), config, out_dir, extra=extra)
+    return fit_policy(steps, dataset.info, PolicySpec(head=head, **policy_overrides), config, out_dir, extra=extra, resume=resume)
 
 
 def train_ensemble(dataset: Dataset, head: str, config: TrainConfig, members: int, out_dir: str | Path | None = None,
-                   episodes: list[int] | None = None, combine: str | None = None,
+                   episodes: list[int] | None = None, combine: str | None = None, *, resume: bool = False,
                    **policy_overrides: Any) -> tuple[Ensemble, TrainResult]:
     """``members`` BC policies on the same data, seeds ``config.seed + i``; saved as ``out_dir/member-i``
     plus the ensemble's config.json. The result's seconds add up every member's training; its losses are
-    the members' mean loss per step; its metrics are member 0's."""
+    the members' mean loss per step; its metrics are member 0's. ``resume``: members already saved are
+    loaded (their losses are then those of their metrics.csv rows and leave the mean per step), the one
+    in progress goes on from its checkpoint."""
     if members < 1:
         raise IlkitError(f"--ensemble must be >= 1, got {members}")
     policies, results = [], []
     for i in range(members):
         member_dir = Path(out_dir) / f"member-{i}" if out_dir is not None else None
-        pol, res = train_on_dataset(dataset, head, replace(config, seed=config.seed + i), member_dir, episodes, **policy_overrides)
+        if resume and member_dir is not None and finished_run(member_dir):
+            pol, res = _load_finished(member_dir)
+        else:
+            pol, res = train_on_dataset(dataset, head, replace(config, seed=config.seed + i), member_dir, episodes,
+                                        resume=resume, **policy_overrides)
         policies.append(pol)
         results.append(res)
     ensemble = Ensemble(policies, combine)
@@ -218,30 +282,55 @@ def train_ensemble(dataset: Dataset, head: str, config: TrainConfig, members: in
                       extra={"dataset": read_config(Path(out_dir) / "member-0").get("dataset")})
     seconds = sum(r.seconds for r in results)
     samples = sum(r.samples_per_second * r.seconds for r in results)
-    losses = [sum(step) / members for step in zip(*(r.losses for r in results))]
+    full = [r.losses for r in results if len(r.losses) == config.steps] or [r.losses for r in results]
+    losses = [sum(step) / len(full) for step in zip(*full)]
     return ensemble, TrainResult(losses=losses, seconds=seconds,
                                  samples_per_second=samples / max(seconds, 1e-9), metrics=results[0].metrics)
 
 
+def finished_run(run_dir: str | Path) -> bool:
+    """Whether ``run_dir`` holds a finished training run: its config.json (written last) and no checkpoint."""
+    return (Path(run_dir) / "config.json").is_file() and not ts.state_path(run_dir).is_file()
+
+
+def _load_finished(run_dir: Path) -> tuple[Policy, TrainResult]:
+    """A finished member run read back: the policy, and its result from config.json and metrics.csv."""
+    from ilkit.policies.checkpoint import load_policy
+
+    policy = load_policy(run_dir)
+    assert isinstance(policy, Policy)
+    with open(run_dir / "metrics.csv", newline="") as f:
+        rows = [{k: float(v) for k, v in r.items() if v != ""} for r in csv.DictReader(f)]
+    seconds = float(read_config(run_dir).get("train_seconds") or 0.0)
+    steps = len(rows) and rows[-1]["step"] + 1
+    batch = float(read_config(run_dir).get("train", {}).get("batch_size", 0))
+    return policy, TrainResult([r["loss"] for r in rows], seconds, steps * batch / max(seconds, 1e-9), rows)
+
+
 def _write_csv(path: Path, rows: list[dict[str, float]]) -> None:
+    """Writes ``rows`` to ``path`` through a temporary file renamed over it (a kill leaves the old file or the new)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    with open(path, "w", newline="") as f:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         w.writerows(rows)
+    os.replace(tmp, path)
 
 
-def _tensorboard(out_dir: str | Path | None) -> Any:
+def _tensorboard(out_dir: str | Path | None, purge_step: int | None = None) -> Any:
+    """A tensorboard writer into RUN/tb (None without the package); ``purge_step``: a resumed run's first
+    step, so that the events a killed run logged after its checkpoint are dropped."""
     if out_dir is None:
         return None
     try:
         from torch.utils.tensorboard import SummaryWriter  # needs the optional tensorboard package
     except ImportError:
         return None
-    return SummaryWriter(str(Path(out_dir) / "tb"))
+    return SummaryWriter(str(Path(out_dir) / "tb"), purge_step=purge_step)
 
 
 @dataclass
