@@ -102,6 +102,13 @@ def _read_from(path: Path, offset: int) -> bytes:
         return f.read()
 
 
+def _write_all(fd: int, data: bytes) -> None:
+    """Writes all of ``data`` to ``fd`` (an append-mode file), or raises the OSError that stopped it."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
 def _fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -327,19 +334,33 @@ class Dataset:
 
         final = self.episode_path(index)
         tmp = final.with_name(f".{final.name}.tmp")
-        with open(tmp, "wb") as f:
-            write_episode_table(table, f, self.info.features)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, final)
-        _fsync_dir(final.parent)
         line = meta.to_json_line().encode()
-        log_file.write(line)
-        log_file.flush()
-        os.fsync(log_file.fileno())
+        try:
+            with open(tmp, "wb") as f:
+                write_episode_table(table, f, self.info.features)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, final)
+            _fsync_dir(final.parent)
+            _write_all(log_file.fileno(), line)  # (unbuffered: a failed write leaves nothing to flush at close)
+            os.fsync(log_file.fileno())
+        except OSError as e:  # disk full, a file-size limit, an unwritable folder: undo this episode, keep the rest
+            self._undo_append(log_file, tmp, final)
+            raise IlkitError(f"{where}: cannot write it ({e.strerror or e}); the dataset keeps its {index} committed "
+                             "episodes") from None
         self._good_jsonl_bytes += len(line)
         self.episodes.append(meta)
         return meta
+
+    def _undo_append(self, log_file: BinaryIO, tmp: Path, final: Path) -> None:
+        """After a failed append: the log cut back to its committed lines and the episode's files removed
+        (whatever of this is impossible, the next open reports and ignores)."""
+        for undo in (lambda: log_file.truncate(self._good_jsonl_bytes), lambda: tmp.unlink(missing_ok=True),
+                     lambda: final.unlink(missing_ok=True)):
+            try:
+                undo()
+            except OSError:
+                pass
 
     def _catch_up(self) -> None:
         """Under the append lock: rereads the log if another writer committed lines since this object read

@@ -14,6 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 import ilkit
@@ -34,16 +35,22 @@ def save_policy(policy: Policy, run_dir: str | Path, extra: dict[str, Any] | Non
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous().cpu() for k, v in policy.state_dict().items()}
-    save_file(state, str(run_dir / f".{WEIGHTS}.tmp"))
-    os.replace(run_dir / f".{WEIGHTS}.tmp", run_dir / WEIGHTS)
     config = {
         "ilkit_version": ilkit.__version__,
         "policy": policy.config.to_json(),
         "normalizer": policy.normalizer.to_json(),
         **(extra or {}),
     }
-    (run_dir / f".{CONFIG}.tmp").write_text(json.dumps(config, indent=2) + "\n")
-    os.replace(run_dir / f".{CONFIG}.tmp", run_dir / CONFIG)
+    try:
+        save_file(state, str(run_dir / f".{WEIGHTS}.tmp"))
+        os.replace(run_dir / f".{WEIGHTS}.tmp", run_dir / WEIGHTS)
+        (run_dir / f".{CONFIG}.tmp").write_text(json.dumps(config, indent=2) + "\n")
+        os.replace(run_dir / f".{CONFIG}.tmp", run_dir / CONFIG)  # the commit point: a run without config.json loads as nothing
+    except (OSError, SafetensorError) as e:  # disk full, a file-size limit: no half-written file left
+        for name in (f".{WEIGHTS}.tmp", f".{CONFIG}.tmp"):
+            (run_dir / name).unlink(missing_ok=True)
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e).splitlines()[0]
+        raise IlkitError(f"run {run_dir}: cannot write the policy checkpoint ({reason})") from None
     return run_dir
 
 
