@@ -32,6 +32,7 @@ import json
 import os
 import re
 import shutil
+import tempfile
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -206,9 +207,12 @@ def export_minari(dataset: str | Path, target: str, *, description: str | None =
     kwargs: dict[str, Any] = {}
     if "jpeg_encoding" in inspect.signature(minari.create_dataset_from_buffers).parameters:
         kwargs["jpeg_encoding"] = False  # images byte for byte (Minari's default is lossy JPEG)
-    root.mkdir(parents=True, exist_ok=True)
+    where.parent.mkdir(parents=True, exist_ok=True)
+    # Built under a hidden datasets root beside the target and renamed into place when complete, so a kill
+    # never leaves a partial dataset that minari.load_dataset would open (only the hidden folder).
+    stage = Path(tempfile.mkdtemp(prefix=f".{where.name}.", suffix=".tmp", dir=where.parent))
     try:
-        with _datasets_root(root), warnings.catch_warnings():
+        with _datasets_root(stage), warnings.catch_warnings():
             warnings.simplefilter("ignore")  # (Minari warns for every metadata field left out: author, code...)
             out = minari.create_dataset_from_buffers(
                 dataset_id, [buffer(ep) for ep in ds.iter_episodes()], observation_space=obs_space,
@@ -217,9 +221,9 @@ def export_minari(dataset: str | Path, target: str, *, description: str | None =
             out.storage.update_episode_metadata([{k: v for k, v in meta_attrs(m).items() if k != "seed"}
                                                  for m in ds.episodes], range(len(ds)))
             out.storage.update_metadata({"ilkit_info": ds.info.to_json(), "ilkit_final_observation": "repeated"})
-    except BaseException:
-        shutil.rmtree(where, ignore_errors=True)
-        raise
+        os.rename(stage / dataset_id, where)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
     return Report(str(where), len(ds), ds.num_steps)
 
 
