@@ -2,7 +2,7 @@
 
 Each trial picks a command (collect, record with scripted key events, train, dagger, export lerobot /
 robomimic / minari), starts it as a child process, kills it (SIGKILL, its whole process group) after a
-random delay between 0 and 1.2 times the command's uninterrupted duration, and checks the disk:
+random delay between 0 and 1.1 times the command's shortest uninterrupted run so far, and checks the disk:
 
     - a dataset opens; every committed episode loads and equals the reference run's episode of the
       same index (arrays, seed, success, source, tags); the episode in progress is not visible (an
@@ -431,6 +431,7 @@ class Trial:
     notes: list[str] = field(default_factory=list)
     failure: str | None = None
     seconds: float = 0.0
+    ran: float = 0.0  # how long the first child ran (to its end, when it was not killed)
 
     @property
     def outcome(self) -> str:
@@ -462,7 +463,7 @@ def trial(root: Path, src: Path, kind: Kind, delay: float, index: int, spawn: bo
     t0 = time.perf_counter()
     child = start(kind.argv(work, src), work / "killed.log", scripted=kind.scripted, spawn=spawn)
     code = wait(child, kill_after=delay)
-    t = Trial(kind.name, delay, killed=code is None)
+    t = Trial(kind.name, delay, killed=code is None, ran=time.perf_counter() - t0)
     try:
         if code not in (None, 0):
             raise Failure(f"exited {code} before the kill: {(work / 'killed.log').read_text(errors='replace').strip()[-300:]}")
@@ -522,9 +523,13 @@ def main(argv: list[str] | None = None) -> int:
     rng = random.Random(args.seed)
     table = kinds()
     trials = []
+    duration = dict(ref_seconds)  # the shortest a command has taken to its end: where kills are drawn
     for i in range(args.trials):
         name = chosen[i % len(chosen)]  # every kind in turn; the kill moment at random
-        trials.append(trial(root, src, table[name], rng.uniform(0.0, 1.2 * ref_seconds[name]), i, args.spawn))
+        t = trial(root, src, table[name], rng.uniform(0.0, 1.1 * duration[name]), i, args.spawn)
+        if not t.killed:
+            duration[name] = min(duration[name], t.ran)
+        trials.append(t)
     counts = Counter(t.outcome for t in trials)
     failed = [t for t in trials if t.failure is not None]
     total = time.perf_counter() - t0
