@@ -380,7 +380,7 @@ def _export_kind(fmt: str) -> Kind:
     def check(work: Path, ref: Path) -> tuple[str, list[str]]:
         out = work / target
         hidden = [p.name for p in out.parent.glob(".*")] if out.parent.is_dir() else []
-        notes = [f"left a hidden staging {'folder' if fmt == 'lerobot' else 'file'} beside the output"] if hidden else []
+        notes = [f"left a hidden staging {'file' if fmt == 'robomimic' else 'folder'} beside the output"] if hidden else []
         if not out.exists():
             return "no output", notes
         if out.is_dir() and not any(out.iterdir()):
