@@ -184,6 +184,7 @@ def train(
     steps: Optional[int] = typer.Option(None, "--steps", help="Gradient steps (train.steps)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Training seed (train.seed)."),
     execute: Optional[str] = typer.Option(None, "--execute", help="Default executor stored in the checkpoint (policy.execute)."),
+    device: Optional[str] = typer.Option(None, "--device", help="cpu (default), cuda, cuda:N or auto: CUDA with bf16 autocast where present (train.device)."),
     resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this killed run from its latest checkpoint "
                                           "(train.checkpoint_every steps apart), with its saved settings."),
     config: Optional[Path] = ConfigFile,
@@ -196,7 +197,8 @@ def train(
 
     if resume is not None:
         given = [name for name, v in (("DATASET", dataset), ("--out", out), ("--policy", policy), ("--chunk", chunk), ("--steps", steps),
-                                      ("--seed", seed), ("--execute", execute), ("--config", config), ("--set", sets)) if v]
+                                      ("--seed", seed), ("--execute", execute), ("--device", device), ("--config", config),
+                                      ("--set", sets)) if v]
         if given:
             raise IlkitError(f"--resume {resume} continues with the run's saved settings (RUN/train.json) and dataset; "
                              f"drop {', '.join(given)}")
@@ -208,7 +210,7 @@ def train(
         if dataset is None or out is None:
             raise IlkitError("give DATASET and --out RUN (or --resume RUN)")
         cfg = resolve(BCConfig, config, sets, {"policy.head": policy, "policy.chunk": chunk, "train.steps": steps, "train.seed": seed,
-                                               "policy.execute": execute})
+                                               "policy.execute": execute, "train.device": device})
         _, res = run_train(dataset, out, config=cfg)
     p = cfg.policy
     obj = {"run": str(out), "policy": p.head, "steps": cfg.train.steps, "final_loss": res.losses[-1], "ensemble": cfg.ensemble.members,

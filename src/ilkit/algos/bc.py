@@ -23,6 +23,7 @@ from ilkit.data.normalizer import Normalizer
 from ilkit.data.schema import ACTION, OBS, DatasetInfo, is_image
 from ilkit.data.windows import Windows
 from ilkit.errors import IlkitError
+from ilkit.policies.device import autocast, resolve_device
 from ilkit.policies.checkpoint import read_config, save_ensemble, save_policy
 from ilkit.policies.config import PolicyConfig, PolicySpec
 from ilkit.policies.ensemble import Ensemble
@@ -59,6 +60,9 @@ class TrainConfig:
     """Steps between metric rows in metrics.csv."""
     progress: bool = True
     """Show a progress bar (only on a terminal)."""
+    device: str = "cpu"
+    """Where training runs: ``cpu``, ``cuda``, ``cuda:N`` or ``auto`` (CUDA with bf16 autocast where present,
+    else the CPU); the saved policy is always on the CPU."""
     checkpoint_every: int = 500
     """Steps between resumable checkpoints (RUN/train_state.safetensors: weights, optimizer, schedule, EMA,
     every RNG, the metrics so far; ``ilkit train --resume RUN`` goes on from the latest). 0: none."""
@@ -72,6 +76,7 @@ class TrainConfig:
             raise IlkitError(f"lr must be > 0, got {self.lr}")
         if not self.obs_noise >= 0:
             raise IlkitError(f"obs_noise must be >= 0, got {self.obs_noise}")
+        resolve_device(self.device)  # an unknown name, or cuda where there is none: one line now
         if self.checkpoint_every < 0:
             raise IlkitError(f"checkpoint_every must be >= 0 (0: no checkpoints), got {self.checkpoint_every}")
 
@@ -127,6 +132,8 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     written; ``resume=True`` goes on from that state (from step 0 if there is none) and ends with the
     same weights, losses and metrics rows as a run never stopped (timings aside). Errors: a checkpoint of
     other settings, another policy or other data than this call's."""
+    device = resolve_device(config.device)
+    policy.to(device)
     gen = torch.Generator().manual_seed(config.seed)
     sampler = sampler or (lambda b, g: torch.randint(0, len(windows), (b,), generator=g))
     opt = torch.optim.AdamW(policy.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -152,7 +159,10 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
                unit="step", dynamic_ncols=True, initial=first, total=config.steps)
     for step in bar:
         batch = windows.batch(sampler(config.batch_size, gen))
-        loss, metrics = policy.compute_loss(batch, obs_noise=config.obs_noise)
+        if device.type != "cpu":
+            batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+        with autocast(device):
+            loss, metrics = policy.compute_loss(batch, obs_noise=config.obs_noise)
         if not torch.isfinite(loss):
             raise IlkitError(f"training diverged at step {step}: loss is {loss.item()} (lower --lr?)")
         opt.zero_grad(set_to_none=True)
@@ -185,6 +195,7 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
         with torch.no_grad():
             for e, p in zip(ema, policy.parameters()):
                 p.copy_(e)
+    policy.to("cpu")
     policy.eval()
     if writer is not None:
         writer.close()
