@@ -352,6 +352,11 @@ CASES: list[tuple[list[str], str]] = [
     (["demo", "--out", "{new}", "--demos", "0"], "--demos 0"),
     (["demo", "--out", "{new}", "--config", "{unknown_key_config}"], "unknown setting bogus_key"),
     # report
+    (["diagnose", "{missing}"], "no such directory"),
+    (["diagnose", "{dataset}", "--set", "min_weight=0.7"], "min_weight must be in (0, 0.5)"),
+    (["diagnose", "{dataset}", "--plot", "{new}.txt"], "--plot"),
+    (["eval", "--expert", "scripted", "--env", "fork", "--shift"], "--shift measures a policy"),
+    (["train", "{dataset}", "--out", "{new}", "--device", "tpu"], "use auto, cpu, cuda or cuda:N"),
     (["report", "{missing}"], "no such file or directory"),
     (["report", "{run}", "--out", "{new}.txt"], "use a .html path"),
     (["report", "{run}", "--episodes", "-1"], "must be >= 0"),
