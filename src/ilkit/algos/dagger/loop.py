@@ -358,8 +358,8 @@ class DaggerRun:
                     self.supervisor.note(f"round {r}: {self.supervisor.takeovers_round} take-overs; training...")
                 data = self.training_steps(demos, corr, roll, r)
                 policy = self.fit(data, prev, r)
-            known = data if data is not None else self.training_steps(demos, corr, roll, r)
-            support = Support.fit(known.obs, known.episode) if len(set(known.episode.tolist())) > 1 else None
+            trained_on = data if data is not None else self.training_steps(demos, corr, roll, r)  # the round's support
+            support = Support.fit(trained_on.obs, trained_on.episode) if len(trained_on.metas) > 1 else None
             ev = self.evaluate(policy, support)
             if cfg.train_seeds > 1 and data is not None:
                 ev = mean_evaluations([ev] + [self.evaluate(self.fit(data, prev, r, member=j), support)
