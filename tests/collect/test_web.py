@@ -207,6 +207,18 @@ def panel(driver) -> str:
     return driver.execute_script("return document.getElementById('panel').innerText")
 
 
+def wait_panel(driver, *words: str) -> str:
+    """The panel's text once it shows every word (its lines come by the input loop, apart from the frames)."""
+    from selenium.common.exceptions import TimeoutException
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    try:
+        WebDriverWait(driver, 30).until(lambda d: all(w in panel(d) for w in words))
+    except TimeoutException:
+        pytest.fail(f"the page's panel never showed {words}: {panel(driver)!r}")
+    return panel(driver)
+
+
 def test_key_presses_in_chromium_record_a_fork_episode(browser, tmp_path):
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.keys import Keys
@@ -215,12 +227,11 @@ def test_key_presses_in_chromium_record_a_fork_episode(browser, tmp_path):
                        "--operator", "chromium"])
     try:
         open_page(browser, url)
-        assert "RESETTING" in panel(browser) and "save" in panel(browser)  # the overlay and the key table
+        wait_panel(browser, "RESETTING", "save")  # the overlay and the key table
         ActionChains(browser).send_keys("n").perform()  # start recording
         time.sleep(0.4)
         ActionChains(browser).key_down(Keys.ARROW_LEFT).pause(0.6).key_up(Keys.ARROW_LEFT).perform()
-        time.sleep(0.4)
-        assert "RECORDING" in panel(browser)
+        wait_panel(browser, "RECORDING")
         shot = os.environ.get("ILKIT_WEB_SCREENSHOT")
         browser.save_screenshot(shot or str(tmp_path / "page.png"))
         ActionChains(browser).send_keys(Keys.BACKSPACE).pause(0.3).send_keys("n").perform()  # mark a failure, save
