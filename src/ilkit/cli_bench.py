@@ -271,6 +271,22 @@ def bench_speed(
     _out({"bench": "speed", "rows": rows, **summary}, json_out, render_text(rows, summary))
 
 
+@bench_app.command("training", cls=LegacyCommand)
+def bench_training(
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads (default: every head)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Training samples/s per head, the loader's windows/s alone, and the wall time to reach a success
+    target on fork and Meta-World (settings: ilkit.bench.training.TrainingBenchConfig)."""
+    from ilkit.bench.training import TrainingBenchConfig, render_text, run_training
+
+    cfg = resolve(TrainingBenchConfig, config, sets, {"heads": _names(heads, "--heads")})
+    rows, summary = run_training(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "training", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
 @bench_app.command("delay", cls=LegacyCommand)
 def bench_delay(
     policies: Optional[str] = typer.Option(None, "--policies", help="Comma-separated heads, one policy each (default flow,mse)."),
