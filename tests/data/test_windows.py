@@ -54,3 +54,20 @@ def test_a_chunk_longer_than_every_episode_is_warned_about(caplog):
     with caplog.at_level("WARNING", logger="ilkit"):
         Windows(two_episodes(), chunk=6)
     assert len(caplog.records) == 1 and "chunk 6 is longer than every episode (the longest has 5 steps)" in caplog.text
+
+
+def test_windows_laid_out_once_and_gathered_per_batch_are_the_same(monkeypatch):
+    import ilkit.data.windows as windows
+
+    rng = np.random.default_rng(0)
+    steps = StepArrays(obs=rng.standard_normal((9, 3)).astype(np.float32), action=rng.integers(0, 5, (9, 1)),
+                       episode=np.array([0] * 4 + [1] * 5), metas=[EpisodeMeta(index=0, length=4), EpisodeMeta(index=1, length=5)],
+                       images={"observation.image": rng.integers(0, 255, (9, 4, 4, 3), dtype=np.uint8)})
+    idx = torch.tensor([8, 0, 3, 4, 4])
+    laid_out = Windows(steps, n_obs=2, chunk=3)
+    monkeypatch.setattr(windows, "MATERIALIZE_BYTES", 0)  # too big to lay out: gathered per batch
+    gathered = Windows(steps, n_obs=2, chunk=3)
+    assert laid_out._laid_out and not gathered._laid_out
+    a, b = laid_out.batch(idx), gathered.batch(idx)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) and a[k].dtype == b[k].dtype for k in a)
+    assert a[ACTION].dtype == torch.int64 and a["observation.image"].shape == (5, 2, 4, 4, 3)

@@ -6,7 +6,9 @@ For step t of an episode [s, e] with history ``n_obs`` and chunk ``k``::
     actions       a[t] a[t+1] ... a[t+k-1]     indices clamped to e (the last action repeats)
     action_is_pad False ...      True when t+j > e
 
-The index arrays are built once; a batch is one vectorized gather, with no per-sample Python loop.
+The index arrays are built once; a batch is one vectorized gather, with no per-sample Python loop. Where
+the state windows fit ``MATERIALIZE_BYTES`` (every step's observation history and action chunk, laid out
+once), a batch is one ``index_select`` of whole rows per key; beyond it, rows are gathered per batch.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
 from ilkit.errors import IlkitError
 
 log = logging.getLogger("ilkit")
+
+MATERIALIZE_BYTES = 256 * 2**20
+"""The most memory the laid-out state windows (observation histories plus action chunks) may take."""
 
 
 class Windows:
@@ -49,6 +54,11 @@ class Windows:
         act = torch.from_numpy(np.ascontiguousarray(steps.action))
         self.action = act.long() if act.dtype in (torch.int64, torch.int32) else act.float()
         self.images = {name: torch.from_numpy(np.ascontiguousarray(arr)) for name, arr in steps.images.items()}  # uint8, as stored
+        laid_out = (self.obs[:1].numel() * n_obs * self.obs.element_size() + self.action[:1].numel() * chunk * self.action.element_size()) * n
+        self._laid_out = laid_out <= MATERIALIZE_BYTES
+        if self._laid_out:  # the windows themselves, contiguous: a batch is then one row copy per key
+            self._obs_windows = self.obs.unsqueeze(1) if n_obs == 1 else _gather(self.obs, self.obs_index)
+            self._action_windows = _gather(self.action, self.action_index)
 
     def __len__(self) -> int:
         return len(self.obs_index)
@@ -56,10 +66,20 @@ class Windows:
     def batch(self, idx: torch.Tensor) -> dict[str, torch.Tensor]:
         """Gathers windows ``idx`` (B,): obs (B, n_obs, *obs_shape), action (B, k, *act_shape), pad (B, k),
         and per camera its images (B, n_obs, H, W, C) uint8 (the policy's encoder scales them)."""
-        obs_index = self.obs_index[idx]
+        obs_index = self.obs_index.index_select(0, idx) if self.images or not self._laid_out else None
+        if self._laid_out:
+            obs, action = self._obs_windows.index_select(0, idx), self._action_windows.index_select(0, idx)
+        else:
+            obs, action = _gather(self.obs, obs_index), _gather(self.action, self.action_index.index_select(0, idx))
         return {
-            OBS: self.obs[obs_index],
-            ACTION: self.action[self.action_index[idx]],
-            ACTION_IS_PAD: self.action_is_pad[idx],
-            **{name: images[obs_index] for name, images in self.images.items()},
+            OBS: obs,
+            ACTION: action,
+            ACTION_IS_PAD: self.action_is_pad.index_select(0, idx),
+            **{name: _gather(images, obs_index) for name, images in self.images.items()},
         }
+
+
+def _gather(rows: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``rows[index]`` for a (B, m) long ``index``: (B, m, *rows.shape[1:]), through one ``index_select``
+    (several times faster than advanced indexing for the small batches of training)."""
+    return rows.index_select(0, index.reshape(-1)).view(*index.shape, *rows.shape[1:])
