@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 
+from ilkit.algos.dagger.config import DaggerConfig
 from ilkit.bench.chunking import ChunkingConfig
 from ilkit.bench.compounding import CompoundingConfig
 from ilkit.bench.dagger import BenchConfig
@@ -20,7 +21,7 @@ from ilkit.cli import DemoConfig
 from ilkit.config import from_dict, read_file
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
+CLASSES = {"demo": DemoConfig, "dagger": DaggerConfig, "bench/chunking": ChunkingConfig, "bench/compounding": CompoundingConfig, "bench/multimodal": MultimodalConfig,
            "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, **{f"bench/{n}": SuiteConfig for n in (
                "metaworld-50", "metaworld-50-full", "metaworld-50-flow", "metaworld-pixels")}, "bench/dagger": BenchConfig,
            "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,

@@ -362,7 +362,7 @@ def dagger(
         if env is not None and env != run.cfg.env:
             raise IlkitError(f"--resume {resume}: the run is on env {run.cfg.env!r}, not {env!r}")
     else:
-        if env is None or out is None:
+        if out is None:
             raise IlkitError("give ENV and --out RUNDIR (or --resume RUNDIR)")
         if (out / "dagger.json").exists():
             raise IlkitError(f"--out {out} already holds a DAgger run: use --resume {out} or another --out")
@@ -373,6 +373,8 @@ def dagger(
                  "env_kwargs": parse_env_kwargs(env_kwargs) or None, "gate.kind": gate if gate not in (None, "none") else None}
         sets = list(sets or []) + (["gate=null"] if gate == "none" else [])
         data = resolve_data(config, sets, flags)
+        if data.get("env") is None:
+            raise IlkitError("give ENV (or env: in --config) and --out RUNDIR (or --resume RUNDIR)")
         human = isinstance(data.get("gate"), dict) and data["gate"].get("kind") == "human"
         if person and not human:
             raise IlkitError(f"{', '.join(person)} set how a person takes over: they need --gate human")
@@ -381,7 +383,8 @@ def dagger(
         cfg = from_dict(DaggerConfig, data, str(config) if config is not None else "settings")
         run = DaggerRun(cfg, out)
     rows = run.run(progress=None if json_out else lambda r: typer.echo(round_line(r)))
-    cols = ["round", "beta", "expert_labels", "success_rate", "mean_return", "disagreement", "rollout_disagreement", "interventions"]
+    cols = ["round", "beta", "expert_labels", "success_rate", "mean_return", "disagreement", "rollout_disagreement",
+            "out_of_support_fraction", "interventions"]
     root = str(run.root)
     stopped = "" if run.stopped is None else f"\nthe operator stopped the run: {run.stopped}; ilkit dagger --resume {root} continues"
     _out({"run": root, "rounds": rows, "stopped": run.stopped}, json_out, (table(rows, cols) if rows else "") + stopped)

@@ -1,5 +1,8 @@
 """The demonstrations' support: how far a state lies from the nearest demonstration state.
 
+``shift_report`` measures rollouts against it: the share of visited steps outside, and when failed
+episodes first left (what ``ilkit eval --shift`` and every DAgger round report).
+
 ``Support.fit`` standardizes the demonstrations' observations per dimension (images left out: the state
 part of pixel observations) and indexes them. A state's distance is the Euclidean distance to its nearest
 demonstration state in those units. The support threshold is fitted on held-out demonstrations: every
@@ -11,7 +14,7 @@ outside. Beyond ``exact_limit`` indexed states the search runs in a random proje
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
@@ -92,3 +95,43 @@ class Support:
         if self.projection is not None:
             z = z @ self.projection
         return nearest_distance(z, self.known)
+
+
+@dataclass
+class ShiftReport:
+    """What ``--shift`` adds to an evaluation's JSON."""
+
+    out_of_support_fraction: float
+    """Fraction of all visited steps farther than the threshold from every demonstration state."""
+    first_exit_step_median: float | None
+    """Median over failed episodes of the first step outside the support (None: no failed episode left it)."""
+    distance_quantiles: dict[str, float]
+    threshold: float
+    failed_left_support: float | None = None
+    """Fraction of failed episodes that left the support at some step (None: no failure)."""
+    per_episode: list[dict[str, Any]] = field(default_factory=list)
+    """``seed``, ``success``, ``first_exit`` (None: never left) per episode."""
+
+
+def shift_report(support: Support, episodes: Sequence[Any]) -> tuple[ShiftReport, list[np.ndarray]]:
+    """The report over rollout ``episodes`` (``EpisodeResult``s), and each episode's (T,) distances."""
+    dists = [support.distance(ep.obs) for ep in episodes]
+    allv = np.concatenate(dists) if dists else np.zeros(0)
+    if not len(allv):
+        raise IlkitError("shift: no visited states to measure")
+    per, exits = [], []
+    for ep, d in zip(episodes, dists):
+        out = np.flatnonzero(d > support.threshold)
+        first = int(out[0]) if len(out) else None
+        per.append({"seed": int(ep.seed), "success": bool(ep.success), "first_exit": first})
+        if not ep.success:
+            exits.append(first)
+    failed_exits = [e for e in exits if e is not None]
+    report = ShiftReport(
+        out_of_support_fraction=float((allv > support.threshold).mean()),
+        first_exit_step_median=float(np.median(failed_exits)) if failed_exits else None,
+        distance_quantiles={f"q{int(100 * q)}": float(np.quantile(allv, q)) for q in (0.5, 0.9, 0.99)},
+        threshold=support.threshold,
+        failed_left_support=len(failed_exits) / len(exits) if exits else None,
+        per_episode=per)
+    return report, dists

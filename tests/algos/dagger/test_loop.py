@@ -535,3 +535,20 @@ def test_a_run_another_process_is_writing_is_refused_in_one_line(tmp_path, lock_
     with pytest.raises(IlkitError, match=rf"DAgger run .*run is in use by another process \(pid {holder.pid}\)"):
         DaggerRun(cfg, tmp_path / "run").run()
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == [".lock"]  # nothing written
+
+
+def test_corrections_bring_the_learners_states_back_into_its_training_data(tmp_path):
+    """Demos driven without noise, rollouts and evaluation with it: BC's states leave the demos' support (it
+    never saw a lateral error), and one round of corrections at those states covers most of them."""
+    from ilkit.algos.dagger.loop import SHIFT_KEYS
+    from ilkit.collect import ensure_demos
+
+    ensure_demos("track", tmp_path / "clean", 3, env_kwargs={"horizon": 100})
+    cfg = from_dict(DaggerConfig, {"env": "track", "data": str(tmp_path / "clean"), "rounds": 1, "per_round": 4, "eval_episodes": 4,
+                                   "num_envs": 4, "env_kwargs": {"horizon": 100, "noise": 0.3}, "policy": {"hidden": 32, "depth": 1},
+                                   "train": {"steps": 300, "batch_size": 64}})
+    rows = DaggerRun(cfg, tmp_path / "run").run()
+    assert all(k in r for r in rows for k in SHIFT_KEYS)
+    bc, dagger = rows[0]["out_of_support_fraction"], rows[1]["out_of_support_fraction"]
+    assert bc > 0.5 and dagger < bc / 2, (bc, dagger)
+    assert rows[0]["distance_q90"] > rows[1]["distance_q90"]

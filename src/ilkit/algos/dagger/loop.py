@@ -53,7 +53,7 @@ from ilkit.data.jsonl import append_jsonl, read_json_object, read_jsonl
 from ilkit.data.lock import holding
 from ilkit.data.schema import ACTION, OBS
 from ilkit.data.samplers import make_sampler
-from ilkit.data.support import Support
+from ilkit.data.support import Support, shift_report
 from ilkit.envs.registry import env_spec, make_env, make_expert
 from ilkit.errors import IlkitError
 from ilkit.algos.dagger.agents import GatedAgent, MixtureAgent
@@ -62,6 +62,11 @@ from ilkit.policies.checkpoint import load_policy, save_policy
 from ilkit.policies.ensemble import Ensemble
 from ilkit.policies.config import PolicyConfig
 from ilkit.policies.policy import Policy
+
+SHIFT_KEYS = ("out_of_support_fraction", "first_exit_step_median", "distance_q50", "distance_q90", "distance_q99")
+"""What each round's evaluation reports on covariate shift (``ilkit.data.support.shift_report``): the
+share of visited steps outside the round's training data, the median first exit of failed episodes, and
+quantiles of the distance to the nearest training state."""
 
 
 # ---- the run -------------------------------------------------------------------------------------------
@@ -271,19 +276,21 @@ class DaggerRun:
     def evaluate(self, policy: Policy, support: Support | None = None) -> dict[str, float | None]:
         """The learner alone on the eval seeds, with the scripted expert watching (labels only, never acting);
         never the person. Without a scripted expert (a human run on an env without one) the disagreement is None.
-        ``support``: the round's training data, against which ``out_of_support_fraction`` is measured."""
+        ``support``: the round's training data, against which the ``SHIFT_KEYS`` are measured (None without it)."""
         cfg = self.cfg
         res = run_episodes(lambda: make_env(cfg.env, **cfg.env_kwargs), self._agents(policy, 0.0),
                            list(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)), num_envs=cfg.num_envs)
-        shift = None
+        shift: dict[str, float | None] = dict.fromkeys(SHIFT_KEYS)
         if support is not None:
-            shift = float(np.mean(np.concatenate([support.distance(r.obs) for r in res]) > support.threshold))
+            rep, _ = shift_report(support, res)
+            shift = {"out_of_support_fraction": rep.out_of_support_fraction, "first_exit_step_median": rep.first_exit_step_median,
+                     **{f"distance_{q}": v for q, v in rep.distance_quantiles.items()}}
         disagreement = None
         if self.has_expert:
             dev = np.concatenate([action_deviations(r.extras["learner_action"], r.extras["expert_action"], self.discrete) for r in res])
             disagreement = float(np.mean(dev > cfg.tau))
         return {"success_rate": float(np.mean([r.success for r in res])), "mean_return": float(np.mean([r.total_return for r in res])),
-                "disagreement": disagreement, "out_of_support_fraction": shift}
+                "disagreement": disagreement, **shift}
 
     # ---- the loop ----
     def run(self, progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
