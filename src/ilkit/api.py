@@ -16,6 +16,7 @@ from dataclasses import asdict, fields, is_dataclass
 from pathlib import Path
 from typing import Any, Callable, TypeVar
 
+from ilkit.algos import distributed
 from ilkit.algos.bc import (BCConfig, EnsembleConfig, TrainConfig, TrainResult, check_settings, finished_run, train_ensemble,
                             train_on_dataset)
 from ilkit.algos.dagger import DaggerConfig, DaggerRun
@@ -58,21 +59,24 @@ def train(dataset: str | Path | Dataset, out: str | Path | None = None, *, confi
     train.json (the resolved ``BCConfig``) and resume.json (the dataset) first, a checkpoint every
     ``checkpoint_every`` steps while it trains (``resume_train(out)`` goes on from it after a kill), then
     the policy, metrics.csv and config.json (last: the run is finished), as ``ilkit train --out`` saves it.
-    ``settings``: fields of ``BCConfig``'s parts, e.g. ``policy="mdn", chunk=8, steps=500, batch_size=64``."""
+    ``settings``: fields of ``BCConfig``'s parts, e.g. ``policy="mdn", chunk=8, steps=500, batch_size=64``.
+    Under ``torchrun`` (``ilkit.algos.distributed``) every rank calls it alike; rank 0 alone checks and
+    writes ``out``."""
     cfg = configure(BCConfig, config, settings, "ilkit.train",
                     {"policy": PolicySpec, "train": TrainConfig, "ensemble": EnsembleConfig})
     p = cfg.policy
     check_settings(p.head, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth,
                    head_kwargs=p.head_kwargs)
     ds = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
-    if out is not None:
-        out = Path(out)
+    check_processes(cfg, distributed.from_env().world)
+    ranks, _ = distributed.setup(cfg.train.device)
+    out = Path(out) if out is not None else None
+    if out is not None and ranks.main:
         leftovers = {RESUME_JSON, f".{RESUME_JSON}.tmp", f"{RESUME_JSON}.tmp", f"{TRAIN_JSON}.tmp"}  # a kill before train.json
         if out.exists() and (not out.is_dir() or any(p.name not in leftovers for p in out.iterdir())):  # never mix a new run with old files
             hint = f", or continue it with --resume {out}" if (out / TRAIN_JSON).is_file() and not finished_run(out) else ""
             raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: "
                              f"choose another --out or remove it{hint}")
-    if out is not None:
         if len(ds) == 0:
             raise IlkitError(f"dataset {ds.root}: no episodes to load")
         for i in range(len(ds)):  # bad data fails here, before --out holds a run that --resume would take for one
@@ -81,6 +85,7 @@ def train(dataset: str | Path | Dataset, out: str | Path | None = None, *, confi
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / RESUME_JSON, {"dataset": str(ds.root.resolve())})
         save(cfg, out / TRAIN_JSON)  # last: a folder with train.json is a run that --resume continues
+    distributed.barrier(ranks)  # the other ranks start once rank 0 has checked and begun the run
     return _fit(ds, out, cfg, resume=False)
 
 
@@ -97,10 +102,20 @@ def resume_train(run: str | Path) -> tuple[Policy | Ensemble, TrainResult]:
     if finished_run(run):
         raise IlkitError(f"--resume {run}: the run has finished (config.json is written); nothing to resume")
     cfg = load_config(BCConfig, run / TRAIN_JSON)
+    check_processes(cfg, distributed.from_env().world)
     where = read_json_object(run / RESUME_JSON, f"--resume {run}: {RESUME_JSON}").get("dataset")
     if not isinstance(where, str):
         raise IlkitError(f"--resume {run}: {RESUME_JSON} has no 'dataset' path")
     return _fit(Dataset(where), run, cfg, resume=True)
+
+
+def check_processes(cfg: BCConfig, world: int) -> None:
+    """One-line errors for settings that ``world`` > 1 training processes cannot run: an ensemble, a batch
+    that does not split evenly among them."""
+    if cfg.ensemble.members > 1 and world > 1:
+        raise IlkitError(f"ensemble.members {cfg.ensemble.members} trains in one process only: drop --nproc "
+                         "(or train the members as separate runs)")
+    distributed.check_batch(cfg.train.batch_size, world)
 
 
 def _fit(ds: Dataset, out: Path | None, cfg: BCConfig, *, resume: bool) -> tuple[Policy | Ensemble, TrainResult]:

@@ -19,7 +19,7 @@ import typer
 
 from ilkit.cli_bench import bench_app
 from ilkit.cli_interop import export_app, import_app
-from ilkit.cli_common import ConfigFile, EnvKwargs, JsonOut, LegacyCommand, SetItems, check_plot_path, resolve
+from ilkit.cli_common import ARGS_KEY, ConfigFile, EnvKwargs, JsonOut, LegacyCommand, SetItems, check_plot_path, resolve
 from ilkit.cli_common import out as _out
 from ilkit.errors import IlkitError
 
@@ -177,6 +177,7 @@ def edit(
 
 @app.command(cls=LegacyCommand)
 def train(
+    ctx: typer.Context,
     dataset: Optional[Path] = typer.Argument(None, help="Dataset directory (omit with --resume: the run's own)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Run directory for the checkpoint, metrics.csv and train.json."),
     policy: Optional[str] = typer.Option(None, "--policy", help="Head: mse, gaussian, mdn, categorical, ar, diffusion, flow (policy.head)."),
@@ -187,13 +188,20 @@ def train(
     device: Optional[str] = typer.Option(None, "--device", help="cpu (default), cuda, cuda:N or auto: CUDA with bf16 autocast where present (train.device)."),
     resume: Optional[Path] = typer.Option(None, "--resume", help="Continue this killed run from its latest checkpoint "
                                           "(train.checkpoint_every steps apart), with its saved settings."),
+    nproc: Optional[int] = typer.Option(None, "--nproc", help="Data-parallel training in N processes on this machine (DDP under "
+                                        "torchrun; gloo on the CPU, NCCL with --device cuda); train.batch_size is the global batch."),
     config: Optional[Path] = ConfigFile,
     sets: Optional[list[str]] = SetItems,
     json_out: bool = JsonOut,
 ) -> None:
     """Train a behaviour-cloning policy (or an ensemble) on a dataset (settings: ilkit.algos.bc.BCConfig; resumable)."""
+    from ilkit.algos import distributed
     from ilkit.algos.bc import BCConfig
     from ilkit.api import resume_train, train as run_train
+
+    if nproc is not None:
+        _launch_train(ctx.meta[ARGS_KEY], nproc, resume, config, sets, {"train.batch_size": None, "train.device": device})
+        return
 
     if resume is not None:
         given = [name for name, v in (("DATASET", dataset), ("--out", out), ("--policy", policy), ("--chunk", chunk), ("--steps", steps),
@@ -212,10 +220,58 @@ def train(
         cfg = resolve(BCConfig, config, sets, {"policy.head": policy, "policy.chunk": chunk, "train.steps": steps, "train.seed": seed,
                                                "policy.execute": execute, "train.device": device})
         _, res = run_train(dataset, out, config=cfg)
-    p = cfg.policy
+    p, ranks = cfg.policy, distributed.from_env()
+    distributed.shutdown()
+    if not ranks.main:  # rank 0 reports for all
+        return
     obj = {"run": str(out), "policy": p.head, "steps": cfg.train.steps, "final_loss": res.losses[-1], "ensemble": cfg.ensemble.members,
-           "train_seconds": res.seconds, "samples_per_s": res.samples_per_second}
-    _out(obj, json_out, f"trained {p.head} for {cfg.train.steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
+           "train_seconds": res.seconds, "samples_per_s": res.samples_per_second, "processes": ranks.world}
+    on = f" in {ranks.world} processes" if ranks.active else ""
+    _out(obj, json_out, f"trained {p.head} for {cfg.train.steps} steps{on} in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
+
+
+def _launch_train(args: list[str], nproc: int, resume: Optional[Path], config: Optional[Path], sets: Optional[list[str]],
+                  flags: dict) -> None:
+    """``ilkit train ... --nproc N``: the same command (without --nproc) in N ranks under torchrun on this
+    machine; prints rank 0's output, or the ranks' first error line (its exit code: 2 for bad input)."""
+    from ilkit.algos import distributed
+    from ilkit.algos.bc import BCConfig
+    from ilkit.api import check_processes
+
+    if distributed.from_env().active or "TORCHELASTIC_RUN_ID" in os.environ:
+        raise IlkitError("--nproc starts torchrun itself: under torchrun, drop --nproc")
+    if nproc < 1:
+        raise IlkitError(f"--nproc must be >= 1, got {nproc}")
+    if resume is not None:
+        from ilkit.config import load
+
+        cfg = load(BCConfig, resume / "train.json") if (resume / "train.json").is_file() else None
+    else:
+        cfg = resolve(BCConfig, config, sets, flags)
+    if cfg is not None:
+        check_processes(cfg, nproc)  # before starting any process
+    launched = distributed.launch(["train", *_without_option(args, "--nproc")], nproc)
+    if launched.stdout:
+        typer.echo(launched.stdout, nl=False)
+    for line in launched.stderr.splitlines():  # rank 0's warnings; an error line is printed once, below
+        if line != launched.error:
+            typer.echo(line, err=True)
+    if launched.error is not None:
+        typer.echo(launched.error, err=True)
+        raise typer.Exit(2 if ": error: " in launched.error else 1)
+
+
+def _without_option(args: list[str], name: str) -> list[str]:
+    """``args`` without ``name VALUE`` / ``name=VALUE``."""
+    out, skip = [], False
+    for arg in args:
+        if skip:
+            skip = False
+        elif arg == name:
+            skip = True
+        elif not arg.startswith(f"{name}="):
+            out.append(arg)
+    return out
 
 
 @app.command("eval", cls=LegacyCommand)

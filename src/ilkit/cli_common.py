@@ -202,10 +202,16 @@ def translate_legacy(argv: Sequence[str], command: str, known: set[str]) -> list
     return out
 
 
+ARGS_KEY = "ilkit.args"
+"""``ctx.meta`` key of a command's arguments (old flags already rewritten), as ``LegacyCommand`` parsed them."""
+
+
 class LegacyCommand(TyperCommand):
     """A command that accepts its old flags (``LEGACY``) for one release, rewritten as ``--set`` items."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         path = ctx.command_path.split(" ", 1)[1] if " " in ctx.command_path else ctx.command_path
         known = {name for p in self.params for name in (*p.opts, *p.secondary_opts)}
-        return super().parse_args(ctx, translate_legacy(args, path, known))
+        args = translate_legacy(args, path, known)
+        ctx.meta[ARGS_KEY] = list(args)  # what ``ilkit train --nproc`` hands to its ranks
+        return super().parse_args(ctx, args)

@@ -17,6 +17,7 @@ from typing import Any, Callable
 import torch
 from tqdm import tqdm
 
+from ilkit.algos import distributed
 from ilkit.algos import train_state as ts
 from ilkit.data.dataset import Dataset, StepArrays
 from ilkit.data.normalizer import Normalizer
@@ -131,8 +132,15 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     ``checkpoint_every`` steps (``ilkit.algos.train_state``) and removed once the final files are
     written; ``resume=True`` goes on from that state (from step 0 if there is none) and ends with the
     same weights, losses and metrics rows as a run never stopped (timings aside). Errors: a checkpoint of
-    other settings, another policy or other data than this call's."""
-    device = resolve_device(config.device)
+    other settings, another policy, other data or another number of processes than this call's.
+
+    Under ``torchrun`` with N > 1 ranks (``ilkit.algos.distributed``) every rank calls this with the same
+    arguments: each computes the loss on its B / N slice of the same global batch, DDP averages the
+    gradients, the losses and metrics logged are the means over ranks, and only rank 0 writes into
+    ``out_dir``; every rank returns the same weights and result once rank 0 has written. Error: a
+    ``batch_size`` that does not divide by N."""
+    ranks, device = distributed.setup(config.device)
+    distributed.check_batch(config.batch_size, ranks.world)
     policy.to(device)
     gen = torch.Generator().manual_seed(config.seed)
     sampler = sampler or (lambda b, g: torch.randint(0, len(windows), (b,), generator=g))
@@ -142,31 +150,38 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     rows: list[dict[str, float]] = []
     losses: list[float] = []
     every = config.checkpoint_every if out_dir is not None else 0
+    write_dir = out_dir if ranks.main else None  # only rank 0 writes; every rank reads a checkpoint
     scalars = {"config": _json(asdict(replace(config, progress=True))), "extra": _data_identity(extra or {}), "windows": len(windows)}
     first, before = 0, 0.0
+    if ranks.rank > 0:  # rank 0 keeps the one-process stream; the others draw their own noise
+        torch.manual_seed(distributed.rank_seed(config.seed, ranks.rank))
     state = ts.load_state(out_dir) if resume and out_dir is not None else None
     if state is not None:
-        _check_resumable(state, scalars, Path(out_dir))  # type: ignore[arg-type]
+        _check_resumable(state, scalars, Path(out_dir), ranks.world)  # type: ignore[arg-type]
         try:
-            losses, rows = ts.restore(state, policy, opt, sched, ema, gen)
+            losses, rows = ts.restore(state, policy, opt, sched, ema, gen, rank=ranks.rank)
         except (RuntimeError, KeyError, ValueError) as e:
             raise IlkitError(f"run {out_dir}: {ts.STATE} does not fit this policy ({str(e).splitlines()[0][:200]})") from None
         first, before = state.step, float(state.meta["seconds"])
-    writer = _tensorboard(out_dir, purge_step=first if resume else None)
+    loss_of = distributed.loss_module(policy, ranks, device)
+    writer = _tensorboard(write_dir, purge_step=first if resume else None)
     policy.train()
     start = time.perf_counter() - before
-    bar = tqdm(range(first, config.steps), disable=None if config.progress else True, desc=f"train {policy.config.head}",
-               unit="step", dynamic_ncols=True, initial=first, total=config.steps)
+    bar = tqdm(range(first, config.steps), disable=None if config.progress and ranks.main else True,
+               desc=f"train {policy.config.head}", unit="step", dynamic_ncols=True, initial=first, total=config.steps)
     for step in bar:
-        batch = windows.batch(sampler(config.batch_size, gen))
+        idx = distributed.shard(sampler(config.batch_size, gen), ranks)  # every rank draws the global batch
+        batch = windows.batch(idx)
         if device.type != "cpu":
             batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
         with autocast(device):
-            loss, metrics = policy.compute_loss(batch, obs_noise=config.obs_noise)
-        if not torch.isfinite(loss):
-            raise IlkitError(f"training diverged at step {step}: loss is {loss.item()} (lower --lr?)")
+            loss, metrics = loss_of(batch, config.obs_noise)
+        value, *means = distributed.mean([loss.item(), *metrics.values()], ranks, device)
+        metrics = dict(zip(metrics, means))
+        if not math.isfinite(value):  # the mean over ranks: every rank stops at the same step
+            raise IlkitError(f"training diverged at step {step}: loss is {value} (lower --lr?)")
         opt.zero_grad(set_to_none=True)
-        loss.backward()
+        loss.backward()  # with several ranks DDP averages the gradients here
         if config.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(policy.parameters(), config.grad_clip)
         opt.step()
@@ -175,21 +190,23 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
             with torch.no_grad():
                 for e, p in zip(ema, policy.parameters()):
                     e.lerp_(p.detach(), 1 - config.ema)
-        losses.append(loss.item())
+        losses.append(value)
         if step % config.log_every == 0 or step == config.steps - 1:
             elapsed = time.perf_counter() - start
-            row = {"step": step, "loss": loss.item(), "lr": sched.get_last_lr()[0],
+            row = {"step": step, "loss": value, "lr": sched.get_last_lr()[0],
                    "samples_per_s": (step + 1) * config.batch_size / max(elapsed, 1e-9), **metrics}
             rows.append(row)
-            bar.set_postfix(loss=f"{loss.item():.4f}", sps=f"{row['samples_per_s']:.0f}")
+            bar.set_postfix(loss=f"{value:.4f}", sps=f"{row['samples_per_s']:.0f}")
             if writer is not None:
                 for k, v in row.items():
                     if k != "step":
                         writer.add_scalar(k, v, step)
         if every and (step + 1) % every == 0 and step + 1 < config.steps:
-            done = ts.capture(step + 1, policy, opt, sched, ema, gen, losses, rows, time.perf_counter() - start, scalars)
-            ts.save_state(done, out_dir)  # type: ignore[arg-type]
-            _write_csv(Path(out_dir) / "metrics.csv", rows)  # type: ignore[arg-type]
+            rngs = distributed.rng_states(ranks) if ranks.active else None  # a collective: every rank, same step
+            if write_dir is not None:
+                done = ts.capture(step + 1, policy, opt, sched, ema, gen, losses, rows, time.perf_counter() - start, scalars, rngs)
+                ts.save_state(done, write_dir)
+                _write_csv(Path(write_dir) / "metrics.csv", rows)
     seconds = time.perf_counter() - start
     if ema is not None:
         with torch.no_grad():
@@ -200,15 +217,20 @@ def train(policy: Policy, windows: Windows, config: TrainConfig, out_dir: str | 
     if writer is not None:
         writer.close()
     result = TrainResult(losses, seconds, config.steps * config.batch_size / max(seconds, 1e-9), rows)
-    if out_dir is not None:
-        _write_csv(Path(out_dir) / "metrics.csv", rows)
-        save_policy(policy, out_dir, {"train": asdict(config), "train_seconds": seconds, **(extra or {})})
-        ts.remove_state(out_dir)  # config.json, written last, marks the run finished
+    if write_dir is not None:
+        _write_csv(Path(write_dir) / "metrics.csv", rows)
+        save_policy(policy, write_dir, {"train": asdict(config), "train_seconds": seconds, **(extra or {})})
+        ts.remove_state(write_dir)  # config.json, written last, marks the run finished
+    distributed.barrier(ranks)  # no rank returns before rank 0 has written the run
     return result
 
 
-def _check_resumable(state: ts.TrainState, scalars: dict[str, Any], run: Path) -> None:
-    """One-line error when ``state`` was saved by a run of other settings or on other data."""
+def _check_resumable(state: ts.TrainState, scalars: dict[str, Any], run: Path, world: int) -> None:
+    """One-line error when ``state`` was saved by a run of other settings, on other data or by another
+    number of processes (each rank's noise stream is in the checkpoint)."""
+    if state.world_size != world:
+        raise IlkitError(f"run {run}: {ts.STATE} was saved by {state.world_size} training process(es), this is "
+                         f"{world}: resume it with --nproc {state.world_size}")
     for key, what in (("config", "train settings"), ("windows", "training windows (data)"), ("extra", "dataset")):
         if state.meta.get(key) != scalars[key]:
             have, want = state.meta.get(key), scalars[key]

@@ -6,11 +6,14 @@
               opt.<i>.<key>      AdamW's per-parameter state (step, exp_avg, exp_avg_sq)
               ema.<i>            the EMA weights (when ``ema`` > 0)
               rng.torch          torch's global RNG (dropout, diffusion and flow noise, augmentation)
+              rng.torch.<r>      rank r's torch RNG, for r >= 1, when several processes train (rank 0's
+                                 is rng.torch)
               rng.sampler        the window sampler's generator
               losses             (s,) float64: every step's loss so far
     metadata  ilkit_train_state  JSON: the step s, the scheduler's and AdamW's scalars, numpy's and
                                  Python's RNG states, the metrics rows so far, seconds trained, the
-                                 TrainConfig and the dataset the run trains on
+                                 TrainConfig, the dataset the run trains on and the number of
+                                 training processes (``world_size``; absent: 1)
 
 Nothing is pickled. The file is written beside its place (``.train_state.safetensors.tmp``), fsynced and
 renamed over the previous one, so a kill at any moment leaves the previous checkpoint or the new one,
@@ -51,6 +54,11 @@ class TrainState:
         """The next step to run (steps 0..step-1 are done)."""
         return int(self.meta["step"])
 
+    @property
+    def world_size(self) -> int:
+        """How many processes trained the run (1 for a checkpoint that does not say)."""
+        return int(self.meta.get("world_size", 1))
+
 
 def state_path(run_dir: str | Path) -> Path:
     return Path(run_dir) / STATE
@@ -58,8 +66,10 @@ def state_path(run_dir: str | Path) -> Path:
 
 def capture(step: int, policy: torch.nn.Module, opt: torch.optim.Optimizer, sched: Any, ema: list[torch.Tensor] | None,
             gen: torch.Generator, losses: list[float], rows: list[dict[str, float]], seconds: float,
-            scalars: dict[str, Any]) -> TrainState:
-    """The training state after ``step`` steps; ``scalars`` (config, dataset) are stored as they are."""
+            scalars: dict[str, Any], rank_rngs: list[torch.Tensor] | None = None) -> TrainState:
+    """The training state after ``step`` steps; ``scalars`` (config, dataset) are stored as they are;
+    ``rank_rngs``: every rank's torch RNG state in rank order when several processes train (rank 0's is
+    this process's)."""
     tensors = {f"model.{k}": v.detach().contiguous().cpu().clone() for k, v in policy.state_dict().items()}
     opt_sd = opt.state_dict()
     opt_keys: dict[str, list[str]] = {}
@@ -74,11 +84,14 @@ def capture(step: int, policy: torch.nn.Module, opt: torch.optim.Optimizer, sche
     for i, e in enumerate(ema or []):
         tensors[f"ema.{i}"] = e.detach().contiguous().cpu().clone()
     tensors["rng.torch"] = torch.get_rng_state()
+    for r, rng in enumerate(rank_rngs or []):
+        if r > 0:
+            tensors[f"rng.torch.{r}"] = rng
     tensors["rng.sampler"] = gen.get_state()
     tensors["losses"] = torch.tensor(losses, dtype=torch.float64)
     np_state = np.random.get_state(legacy=False)
     meta = {
-        "version": VERSION, "step": step, "seconds": seconds, "rows": rows,
+        "version": VERSION, "step": step, "seconds": seconds, "rows": rows, "world_size": max(1, len(rank_rngs or [])),
         "scheduler": sched.state_dict(),
         "param_groups": opt_sd["param_groups"], "opt_keys": opt_keys, "opt_scalars": opt_scalars,
         "numpy": {**np_state, "state": {"key": np_state["state"]["key"].tolist(), "pos": int(np_state["state"]["pos"])}},
@@ -136,8 +149,9 @@ def load_state(run_dir: str | Path) -> TrainState | None:
 
 
 def restore(state: TrainState, policy: torch.nn.Module, opt: torch.optim.Optimizer, sched: Any,
-            ema: list[torch.Tensor] | None, gen: torch.Generator) -> tuple[list[float], list[dict[str, float]]]:
-    """Puts ``state`` back into the objects of a freshly set-up run; returns its losses and metrics rows."""
+            ema: list[torch.Tensor] | None, gen: torch.Generator, rank: int = 0) -> tuple[list[float], list[dict[str, float]]]:
+    """Puts ``state`` back into the objects of a freshly set-up run (of process ``rank``: its own torch
+    RNG); returns its losses and metrics rows."""
     t, meta = state.tensors, state.meta
     policy.load_state_dict({k[len("model."):]: v for k, v in t.items() if k.startswith("model.")})
     opt_state: dict[int, dict[str, Any]] = {}
@@ -152,7 +166,7 @@ def restore(state: TrainState, policy: torch.nn.Module, opt: torch.optim.Optimiz
         with torch.no_grad():
             for i, e in enumerate(ema):
                 e.copy_(t[f"ema.{i}"])
-    torch.set_rng_state(t["rng.torch"])
+    torch.set_rng_state(t["rng.torch" if rank == 0 else f"rng.torch.{rank}"])
     gen.set_state(t["rng.sampler"])
     np_state = meta["numpy"]
     np.random.set_state({**np_state, "state": {"key": np.array(np_state["state"]["key"], dtype=np.uint32),
