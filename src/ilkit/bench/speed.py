@@ -128,10 +128,13 @@ def matmul_gflops(n: int, repeats: int) -> float:
 
 
 def count_flops(fn: Callable[[], Any]) -> int:
-    """FLOPs of one fn() as ``torch.utils.flop_counter`` counts them (matmuls and attention)."""
+    """FLOPs of one fn() as ``torch.utils.flop_counter`` counts them (matmuls and attention), on the torch
+    path: the counter does not see the numpy one (``ilkit.policies.fastpath``), which computes the same."""
     from torch.utils.flop_counter import FlopCounterMode
 
-    with FlopCounterMode(display=False) as counter:
+    from ilkit.policies import fastpath
+
+    with fastpath.disabled(), FlopCounterMode(display=False) as counter:
         fn()
     return int(counter.get_total_flops())
 

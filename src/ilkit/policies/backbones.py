@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
+
+from ilkit.policies import fastpath
 
 
 class ResidualBlock(nn.Module):
@@ -41,10 +44,23 @@ class MLPBackbone(nn.Module):
         self.norm = nn.LayerNorm(hidden)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if fastpath.enabled(self, obs):  # inference on the CPU: the same layers in numpy (ilkit.policies.fastpath)
+            return torch.from_numpy(self._forward_numpy(fastpath.view(obs.flatten(1))))
         x = self.inp(obs.flatten(1))  # (B, hidden)
         for block in self.blocks:
             x = block(x)
         return self.norm(x)
+
+    def _forward_numpy(self, obs: np.ndarray) -> np.ndarray:
+        w, b = fastpath.linear(self.inp)
+        x = obs @ w
+        x += b
+        for block in self.blocks:
+            x = fastpath.residual_block(block, x)
+        x = fastpath.layer_norm(x, self.norm.eps)
+        x *= fastpath.view(self.norm.weight)
+        x += fastpath.view(self.norm.bias)
+        return x
 
 
 class VisionBackbone(nn.Module):
