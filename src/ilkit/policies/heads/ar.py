@@ -27,10 +27,12 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ilkit.policies import fastpath
 from ilkit.policies.heads.base import Head, check_option, fill_padding, masked_mean
 
 
@@ -126,13 +128,19 @@ class ARHead(Head):
         ``forward`` on the prefix, so the draws are those of the plain loop over ``forward``.
         """
         step = self.made.decoder(features) if self.arch == "made" else self._transformer_decoder(features)
-        out = torch.empty(features.shape[0], self.length, dtype=torch.long, device=features.device)
-        for j in range(self.length):
+        B, L = features.shape[0], self.length
+        out = torch.empty(B, L, dtype=torch.long, device=features.device)
+        if not greedy:
+            # torch.multinomial(p, 1) is argmax(p / q) with q ~ Exp(1) drawn into p's shape, and one draw of
+            # (L, B, bins) takes the generator's numbers in the order L draws of (B, bins) take them: the
+            # same tokens as a multinomial per token, without its per-call checks.
+            q = torch.empty(L, B, self.bins, device=features.device).exponential_(generator=generator)
+        for j in range(L):
             logits = step(out[:, j - 1] if j else None)  # (B, bins) for token j
             if greedy:
                 out[:, j] = logits.argmax(-1)
             else:
-                out[:, j] = torch.multinomial((logits / self.temperature).softmax(-1), 1, generator=generator)[:, 0]
+                out[:, j] = ((logits / self.temperature).softmax(-1) / q[j]).argmax(-1)
         return out
 
     def _transformer_decoder(self, features: torch.Tensor) -> Callable[[torch.Tensor | None], torch.Tensor]:
@@ -207,7 +215,10 @@ class MADE(nn.Module):
         Each step adds one token's embedding through its (hidden, embed) column block of the first layer
         and computes one token's (bins, hidden) output rows. Those blocks' masks are constant along a row
         (l1: units of degree >= j + 1) or a column (out: units of degree <= j), so a step masks a (hidden,)
-        vector instead of the weights; the features' columns are never masked."""
+        vector instead of the weights; the features' columns are never masked. Where
+        ``ilkit.policies.fastpath.enabled`` holds (inference on the CPU) a step runs in numpy."""
+        if fastpath.enabled(self, features):
+            return self._decoder_numpy(features)
         F_dim, E = features.shape[1], self.tok.embedding_dim
         degree = torch.arange(self.l2.weight.shape[0], device=features.device) % self.length  # (hidden,) as in __init__
         w2 = self.l2.weight * self.l2.mask  # (hidden, hidden), masked once per chunk
@@ -224,6 +235,35 @@ class MADE(nn.Module):
             rows, seen = slice(j * self.bins, (j + 1) * self.bins), degree <= j  # token j reads units of degree <= j
             j += 1
             return F.linear(h * seen, self.out.weight[rows], self.out.bias[rows])  # (B, bins)
+        return step
+
+    def _decoder_numpy(self, features: torch.Tensor) -> Callable[[torch.Tensor | None], torch.Tensor]:
+        """``decoder`` in numpy, with every step's (hidden,) masks made once per chunk."""
+        F_dim, E, L, K = features.shape[1], self.tok.embedding_dim, self.length, self.bins
+        v = fastpath.view
+        degree = np.arange(self.l2.weight.shape[0]) % L
+        enters = (degree[None] >= np.arange(L)[:, None]).astype(np.float32)  # (L, hidden): units token j-1 enters
+        seen = (degree[None] <= np.arange(L)[:, None]).astype(np.float32)  # (L, hidden): units token j reads
+        w1, tok = v(self.l1.weight), v(self.tok.weight)
+        w2, b2 = (v(self.l2.weight) * v(self.l2.mask)).T, v(self.l2.bias)
+        w_out, b_out = v(self.out.weight), v(self.out.bias)
+        pre = v(features) @ w1[:, :F_dim].T
+        pre += v(self.l1.bias)
+        j = 0
+
+        def step(prev: torch.Tensor | None) -> torch.Tensor:
+            nonlocal pre, j
+            if prev is not None:
+                add = tok[v(prev)] @ w1[:, F_dim + (j - 1) * E: F_dim + j * E].T  # (B, hidden)
+                add *= enters[j]
+                pre = pre + add
+            h = fastpath.gelu(pre)
+            h += fastpath.gelu(h @ w2 + b2)
+            h *= seen[j]
+            logits = h @ w_out[j * K:(j + 1) * K].T
+            logits += b_out[j * K:(j + 1) * K]
+            j += 1
+            return torch.from_numpy(logits)
         return step
 
 
