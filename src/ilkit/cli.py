@@ -218,6 +218,42 @@ def train(
     _out(obj, json_out, f"trained {p.head} for {cfg.train.steps} steps in {res.seconds:.1f}s (final loss {res.losses[-1]:.4f}); saved {out}")
 
 
+@app.command(cls=LegacyCommand)
+def distill(
+    run: Path = typer.Argument(..., help="Run directory of a trained flow policy (the teacher)."),
+    out: Path = typer.Option(..., "--out", help="Run directory for the student (new or empty): a normal policy run."),
+    data: Optional[Path] = typer.Option(None, "--data", help="Dataset whose windows the pairs are drawn for (default: the teacher's own)."),
+    student_steps: Optional[int] = typer.Option(None, "--student-steps", help="The student's default sampling steps (default 1)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Reflow-distil a flow policy into a student that samples in 1-2 steps (settings: ilkit.algos.distill.DistillConfig)."""
+    from ilkit.algos.distill import DistillConfig, distill as run_distill, load_teacher
+    from ilkit.config import save
+    from ilkit.data import Dataset
+    from ilkit.policies.checkpoint import read_config
+
+    cfg = resolve(DistillConfig, config, sets, {"student_steps": student_steps})
+    load_teacher(run)  # a missing run or a non-flow one fails before anything is written
+    if data is None:
+        data = (read_config(run).get("dataset") or {}).get("path")
+        if not data:
+            raise IlkitError(f"run {run}: no training dataset recorded; give --data DIR")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise IlkitError(f"--out {out} already exists{' and is not empty' if out.is_dir() else ''}: choose another --out or remove it")
+    ds = Dataset(data)
+    out.mkdir(parents=True, exist_ok=True)
+    save(cfg, out / "distill.json")
+    student, res = run_distill(run, ds, out, cfg)
+    obj = {"run": str(out), "teacher": str(run), "dataset": str(ds.root), "student_steps": cfg.student_steps,
+           "teacher_steps": cfg.teacher_steps, "pairs": cfg.pairs, "steps": cfg.train.steps, "final_loss": res.losses[-1],
+           "train_seconds": res.seconds}
+    _out(obj, json_out, f"distilled {run} into {out}: {cfg.train.steps} steps on {cfg.pairs} pairs a window "
+                        f"(teacher {cfg.teacher_steps} steps), final loss {res.losses[-1]:.4f}; it samples in "
+                        f"{cfg.student_steps} step{'s' if cfg.student_steps > 1 else ''} (ilkit eval {out})")
+
+
 @app.command("eval", cls=LegacyCommand)
 def eval_cmd(
     run: Optional[Path] = typer.Argument(None, help="Run directory of a trained policy (omit with --expert)."),

@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from ilkit.data.normalizer import Normalizer
-from ilkit.data.schema import ACTION, ACTION_IS_PAD, OBS
+from ilkit.data.schema import ACTION, ACTION_IS_PAD, ACTION_NOISE, OBS
 from ilkit.errors import IlkitError
 
 Obs = Any
@@ -68,7 +68,9 @@ class Policy(ActsThroughController, nn.Module):
     # ---- training -----------------------------------------------------------------------------------
     def compute_loss(self, batch: dict[str, torch.Tensor], obs_noise: float = 0.0) -> tuple[torch.Tensor, dict[str, float]]:
         """batch: obs (B, n_obs, *obs_shape), action (B, k, Da), action_is_pad (B, k), and per camera of
-        ``config.images`` its images (B, n_obs, H, W, C) uint8; all raw.
+        ``config.images`` its images (B, n_obs, H, W, C) uint8; all raw. Optionally ``action.noise``
+        (B, k, Da): the sampler noise paired with each chunk, for heads with ``takes_noise`` (flow; reflow
+        distillation trains on such pairs); any other head is a one-line error.
 
         ``obs_noise`` > 0 adds Gaussian noise of that std to the *normalized* state (a training
         augmentation, so one number means the same for every dimension whatever its units)."""
@@ -83,6 +85,11 @@ class Policy(ActsThroughController, nn.Module):
         actions = batch[ACTION]
         if not self.config.discrete:
             actions = self.normalizer.normalize(ACTION, actions.float())
+        if ACTION_NOISE in batch:
+            if not self.head.takes_noise:
+                raise IlkitError(f"policy {self.config.head!r} trains on fresh noise only: batches with {ACTION_NOISE!r} "
+                                 "(paired noise, reflow) need a flow policy")
+            return self.head.loss(features, actions, batch[ACTION_IS_PAD], noise=batch[ACTION_NOISE])
         return self.head.loss(features, actions, batch[ACTION_IS_PAD])
 
     def fit_data(self, actions: torch.Tensor) -> None:

@@ -31,6 +31,8 @@ class Head(nn.Module):
     """Whether ``set_inference(steps=N)`` makes sense (an iterative sampler)."""
     has_temperature: ClassVar[bool] = False
     """Whether ``set_inference(temperature=T)`` makes sense (draws from a softmax)."""
+    takes_noise: ClassVar[bool] = False
+    """Whether ``loss`` takes ``noise=`` (B, k, Da): the sampler's noise paired with each chunk (flow, for reflow)."""
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None) -> None:
         super().__init__()

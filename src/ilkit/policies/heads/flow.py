@@ -4,7 +4,9 @@ Training: x1 = the demo chunk, x0 ~ N(0, I), t ~ U[0, 1] (or logit-normal, ``tim
 x_t = t x1 + (1 - t) x0, and v_theta(x_t, t, s) is regressed onto x1 - x0. Sampling integrates
 dx/dt = v_theta from t = 0 (noise) to t = 1 (an action chunk) with Euler (default, 10 steps) or the
 midpoint rule; the number of steps can change at eval time without retraining. ``inpaint`` samples a
-chunk with some steps fixed (real-time chunking, ``ilkit.execute.delay``).
+chunk with some steps fixed (real-time chunking, ``ilkit.execute.delay``). ``transport`` integrates from
+given noise, and ``loss(..., noise=x0)`` trains on a fixed pairing of noise and chunk instead of fresh
+noise: the two halves of reflow distillation (``ilkit.algos.distill``).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ class FlowHead(Head):
     name = "flow"
     has_mode = False
     has_steps = True
+    takes_noise = True
 
     def __init__(self, feature_dim: int, action_dim: int, chunk: int, choices: int | None = None, inference_steps: int = 10,
                  integrator: str = "euler", time_sampling: str = "uniform", hidden: int = 256, depth: int = 3) -> None:
@@ -51,10 +54,12 @@ class FlowHead(Head):
         self.inference_steps, self.integrator, self.time_sampling = int(inference_steps), integrator, time_sampling
         self.net = Denoiser(chunk * action_dim, feature_dim, hidden, depth)
 
-    def loss(self, features, actions, is_pad):
+    def loss(self, features, actions, is_pad, noise=None):
+        """``noise`` (B, k, Da): the x0 paired with each chunk (a fixed coupling, as reflow trains on); None
+        draws fresh noise."""
         B = actions.shape[0]
         x1 = fill_padding(actions, is_pad).flatten(1)  # (B, k*Da)
-        x0 = torch.randn_like(x1)
+        x0 = torch.randn_like(x1) if noise is None else noise.reshape(x1.shape).to(x1.dtype)
         if self.time_sampling == "uniform":
             t = torch.rand(B, device=x1.device)
         else:
@@ -78,10 +83,15 @@ class FlowHead(Head):
         with a soft mask, and exact on the frozen steps). With no step masked it equals ``predict``."""
         return self._sample(features, 1, generator, known, mask)[:, 0]
 
-    def _sample(self, features, n, generator=None, known=None, mask=None):
+    def transport(self, features: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """features (B, F), noise x0 (B, k, Da) -> the chunk (B, k, Da) the sampler reaches from that noise in
+        ``inference_steps`` steps: the deterministic map noise -> chunk that ``sample`` draws through."""
+        return self._sample(features, 1, x0=noise.reshape(features.shape[0], -1))[:, 0]
+
+    def _sample(self, features, n, generator=None, known=None, mask=None, x0=None):
         B = features.shape[0]
         feats = features.repeat_interleave(n, 0)  # (B*n, F)
-        x = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device)
+        x = torch.randn((B * n, self.chunk * self.action_dim), generator=generator, device=features.device) if x0 is None else x0
         pin = _pinner(x, known, mask, n, self.action_dim)
         steps, dt = self.inference_steps, 1.0 / self.inference_steps
         # The times integrate() visits, so the features-and-time terms are computed once for all of them.
