@@ -13,6 +13,7 @@ from ilkit.bench.multimodal import MultimodalConfig
 from ilkit.bench.recorder import RecorderConfig
 from ilkit.bench.storage import StorageConfig
 from ilkit.bench.speed import SpeedConfig
+from ilkit.bench.steps import StepsConfig
 from ilkit.bench.suite import SuiteConfig
 from ilkit.bench.visuomotor import VisuomotorConfig
 from ilkit.cli import DemoConfig
@@ -23,7 +24,7 @@ CLASSES = {"demo": DemoConfig, "bench/chunking": ChunkingConfig, "bench/compound
            "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, **{f"bench/{n}": SuiteConfig for n in (
                "metaworld-50", "metaworld-50-full", "metaworld-50-flow", "metaworld-pixels")}, "bench/dagger": BenchConfig,
            "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,
-           "bench/storage": StorageConfig, "bench/delay": DelayConfig, "bench/speed": SpeedConfig,
+           "bench/storage": StorageConfig, "bench/delay": DelayConfig, "bench/speed": SpeedConfig, "bench/steps": StepsConfig,
            **{f"bench/{n}": VisuomotorConfig for n in ("pusht", "fork-pixels", "person-in-view")}}
 
 

@@ -291,3 +291,26 @@ def bench_delay(
     save(cfg, Path(cfg.out) / "bench.json")
     rows, summary = run_delay(cfg, log=lambda s: typer.echo(s, err=True))
     _out({"bench": "delay", "rows": rows, **summary}, json_out, render_text(rows, summary))
+
+
+@bench_app.command("steps", cls=LegacyCommand)
+def bench_steps(
+    heads: Optional[str] = typer.Option(None, "--heads", help="Comma-separated heads with sampling steps (default flow,diffusion)."),
+    steps: Optional[str] = typer.Option(None, "--steps", help="Comma-separated sampler steps of the trained heads (default 1,2,4,10)."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Evaluation episodes per row (default 100; a case may set its own)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demos, runs and results.json; a rerun keeps finished rows (default runs/bench-steps)."),
+    config: Optional[Path] = ConfigFile,
+    sets: Optional[list[str]] = SetItems,
+    json_out: bool = JsonOut,
+) -> None:
+    """Success and ms per decision against sampling steps for flow and diffusion, and a reflowed flow student
+    at 1-2 steps (settings: ilkit.bench.steps.StepsConfig)."""
+    from ilkit.bench.steps import StepsConfig, render_text, run_steps
+    from ilkit.config import save
+
+    cfg = resolve(StepsConfig, config, sets, {"heads": _names(heads, "--heads"),
+                                              "steps": list(parse_list(steps, int, "--steps")) if steps else None,
+                                              "episodes": episodes, "out": str(out) if out else None})
+    save(cfg, Path(cfg.out) / "bench.json")
+    rows, summary = run_steps(cfg, log=lambda s: typer.echo(s, err=True))
+    _out({"bench": "steps", "rows": rows, **summary}, json_out, render_text(rows, summary, cfg))

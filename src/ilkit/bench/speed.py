@@ -119,6 +119,12 @@ def median_seconds(fn: Callable[[], Any], repeats: int, budget_s: float) -> floa
     return statistics.median(times)
 
 
+def decision_seconds(policy: Any, obs: Any, repeats: int, budget_s: float) -> float:
+    """Median wall seconds of one ``policy.predict_action_chunk(obs)`` (``median_seconds``): timed, never acted on."""
+    with torch.no_grad():
+        return median_seconds(lambda: policy.predict_action_chunk(obs), repeats, budget_s)
+
+
 def matmul_gflops(n: int, repeats: int) -> float:
     """This machine's float32 matmul GFLOP/s: 2 n^3 FLOPs per (n x n) @ (n x n), median over ``repeats``."""
     a, b = torch.randn(n, n), torch.randn(n, n)
@@ -157,9 +163,8 @@ def time_policy(cfg: SpeedConfig, policy: Any, batch: int, steps: int | None, gf
         policy.set_inference(steps=steps)
     chunk = policy.config.chunk
     obs = torch.randn(batch, policy.config.n_obs, cfg.obs_dim, generator=torch.Generator().manual_seed(cfg.seed))
-    decide = lambda: policy.predict_action_chunk(obs)  # noqa: E731
-    seconds = median_seconds(decide, cfg.repeats, cfg.row_seconds)
-    flops = count_flops(decide)
+    seconds = decision_seconds(policy, obs, cfg.repeats, cfg.row_seconds)
+    flops = count_flops(lambda: policy.predict_action_chunk(obs))
     return row("ilkit", policy_name, chunk, batch, steps, seconds * 1e3, min(cfg.executed or chunk, chunk), policy.num_params(),
                flops, gflops)
 
