@@ -14,6 +14,7 @@ from ilkit.bench.multimodal import MultimodalConfig
 from ilkit.bench.recorder import RecorderConfig
 from ilkit.bench.storage import StorageConfig
 from ilkit.bench.speed import SpeedConfig
+from ilkit.bench.steps import StepsConfig
 from ilkit.bench.training import TrainingBenchConfig
 from ilkit.bench.suite import SuiteConfig
 from ilkit.bench.visuomotor import VisuomotorConfig
@@ -25,7 +26,8 @@ CLASSES = {"demo": DemoConfig, "dagger": DaggerConfig, "bench/chunking": Chunkin
            "bench/suite": SuiteConfig, "bench/suite-relative": SuiteConfig, **{f"bench/{n}": SuiteConfig for n in (
                "metaworld-50", "metaworld-50-full", "metaworld-50-flow", "metaworld-pixels")}, "bench/dagger": BenchConfig,
            "bench/interfaces": InterfacesConfig, "bench/recorder": RecorderConfig,
-           "bench/storage": StorageConfig, "bench/delay": DelayConfig, "bench/speed": SpeedConfig, "bench/training": TrainingBenchConfig,
+           "bench/storage": StorageConfig, "bench/delay": DelayConfig, "bench/speed": SpeedConfig, "bench/steps": StepsConfig,
+           "bench/training": TrainingBenchConfig,
            **{f"bench/{n}": VisuomotorConfig for n in ("pusht", "fork-pixels", "person-in-view")}}
 
 
