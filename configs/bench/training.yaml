@@ -10,6 +10,7 @@ depth: 3
 batch: 256
 steps: 60
 warmup: 5
+repeats: 2
 reference: {hidden: 32, depth: 1, batch: 32, samples_per_s: 14400, what: "imitation's BC, 32 x 32 MLP, batch 32"}
 loader_steps: 100000
 loader_n_obs: [1, 2]

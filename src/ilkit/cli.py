@@ -542,7 +542,7 @@ def main() -> None:
     """Console entry point: IlkitError and bad paths become one line on stderr naming the command, exit code 2."""
     logging.basicConfig(format="ilkit: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
-        rc = app(prog_name="ilkit", standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message  # usage errors come back as exceptions, not typer's boxed message
+        rc = app(prog_name="ilkit", standalone_mode=False)  # usage errors come back as exceptions, not typer's boxed message
     except IlkitError as e:
         typer.echo(_error_line(_command_path(sys.argv[1:]), str(e)), err=True)
         sys.exit(2)

@@ -4,7 +4,7 @@ Three parts, each in one run on this machine:
 
     heads      every head trained by ``ilkit.algos.bc.train`` (the loop ``ilkit train`` runs) for ``steps``
                gradient steps on synthetic windows of fixed shapes: samples_per_s = steps x batch / seconds
-               (the first ``warmup`` steps excluded), per chunk length; plus a ``reference`` row, mse at
+               (after ``warmup`` steps; the fastest of ``repeats`` runs), per chunk length; plus a ``reference`` row, mse at
                the size and batch of imitation's BC default, to set beside imitation's figure
     loader     the sampler and ``Windows.batch`` alone, no model: windows_per_s at every (chunk, n_obs)
     quality    for each target (an env, a head, demos and the success it must reach), policies trained
@@ -65,6 +65,8 @@ class TrainingBenchConfig:
     steps: int = 60
     """Timed gradient steps per head row (after ``warmup``)."""
     warmup: int = 5
+    repeats: int = 2
+    """Timed runs of ``steps`` per head row; the fastest counts (the others lost time to something else)."""
     reference: dict[str, Any] = field(default_factory=lambda: {"hidden": 32, "depth": 1, "batch": 32, "samples_per_s": 14400.0,
                                                                 "what": "imitation's BC, 32 x 32 MLP, batch 32"})
     """An mse row at this hidden/depth/batch, beside a figure measured for another library on this machine."""
@@ -92,7 +94,7 @@ class TrainingBenchConfig:
         bad = [h for h in self.heads if h not in HEADS]
         if bad:
             raise IlkitError(f"bench training: head {bad[0]!r} is not one of {', '.join(HEADS)}")
-        for name in ("obs_dim", "action_dim", "hidden", "depth", "batch", "steps", "threads", "loader_steps",
+        for name in ("obs_dim", "action_dim", "hidden", "depth", "batch", "steps", "repeats", "threads", "loader_steps",
                      "loader_episode_length", "loader_batches"):
             if getattr(self, name) < 1:
                 raise IlkitError(f"bench training: {name} must be >= 1, got {getattr(self, name)}")
@@ -138,10 +140,11 @@ def head_row(cfg: TrainingBenchConfig, head: str, chunk: int, hidden: int, depth
     windows = Windows(steps, chunk=chunk)
     warm = TrainConfig(steps=cfg.warmup, batch_size=batch, seed=cfg.seed, progress=False, warmup_steps=1)
     train(policy, windows, warm)
-    res = train(policy, windows, TrainConfig(steps=cfg.steps, batch_size=batch, seed=cfg.seed + 1, progress=False, warmup_steps=1))
+    seconds = min(train(policy, windows, TrainConfig(steps=cfg.steps, batch_size=batch, seed=cfg.seed + 1 + i, progress=False,
+                                                     warmup_steps=1)).seconds for i in range(cfg.repeats))
     return {"part": "heads", "policy": head, "chunk": chunk, "batch": batch, "hidden": hidden, "depth": depth,
-            "params": policy.num_params(), "samples_per_s": round(res.samples_per_second),
-            "ms_per_step": float(f"{res.seconds / cfg.steps * 1e3:.3g}")}
+            "params": policy.num_params(), "samples_per_s": round(cfg.steps * batch / seconds),
+            "ms_per_step": float(f"{seconds / cfg.steps * 1e3:.3g}")}
 
 
 def loader_row(cfg: TrainingBenchConfig, chunk: int, n_obs: int) -> dict[str, Any]:
