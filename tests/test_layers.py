@@ -4,7 +4,7 @@ Layers, bottom to top (``docs``: data flows one way)::
 
     ilkit (the root package: version, lazy API names), errors, registration (Gymnasium ids as strings)
     -> data, config -> envs -> execute -> policies -> rollout -> collect -> algos -> eval -> bench
-    -> api, demo, cli, cli_common, cli_bench, cli_interop
+    -> api, demo, cli, cli_data, cli_common, cli_bench, cli_interop
 
 The root package's lazy API names (``ilkit.train``, ...; PEP 562) point up to ``ilkit.api`` by design: they
 are looked up by name on first use (``importlib.import_module`` with a computed name, which the parser
@@ -40,7 +40,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("algos",),
     ("eval",),
     ("bench",),
-    ("api", "demo", "cli", "cli_common", "cli_bench", "cli_interop"),
+    ("api", "demo", "cli", "cli_data", "cli_common", "cli_bench", "cli_interop"),
 )
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
 
