@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Callable, TypeVar
 
 from ilkit.algos import distributed
-from ilkit.algos.bc import (BCConfig, EnsembleConfig, TrainConfig, TrainResult, check_settings, finished_run, train_ensemble,
+from ilkit.algos.bc import (BCConfig, EnsembleConfig, TrainConfig, TrainResult, check_settings, check_spec, finished_run, train_ensemble,
                             train_on_dataset)
 from ilkit.algos.dagger import DaggerConfig, DaggerRun
 from ilkit.config import from_dict, save, set_path, to_dict
@@ -65,8 +65,7 @@ def train(dataset: str | Path | Dataset, out: str | Path | None = None, *, confi
     cfg = configure(BCConfig, config, settings, "ilkit.train",
                     {"policy": PolicySpec, "train": TrainConfig, "ensemble": EnsembleConfig})
     p = cfg.policy
-    check_settings(p.head, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth,
-                   head_kwargs=p.head_kwargs)
+    check_spec(p)
     ds = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
     check_processes(cfg, distributed.from_env().world)
     ranks, _ = distributed.setup(cfg.train.device)

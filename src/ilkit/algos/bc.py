@@ -116,6 +116,12 @@ def check_settings(head: str, *, discrete: bool | None = None, execute: str | No
     make_executor(execute or cfg.execute, cfg.chunk, kind)
 
 
+def check_spec(spec: PolicySpec, *, discrete: bool | None = None) -> None:
+    """``check_settings`` for a whole ``PolicySpec``: its head, shape options and executor."""
+    check_settings(spec.head, discrete=discrete, execute=spec.execute, chunk=spec.chunk, n_obs=spec.n_obs,
+                   hidden=spec.hidden, depth=spec.depth, head_kwargs=spec.head_kwargs)
+
+
 def lr_factor(step: int, warmup: int, total: int) -> float:
     """Linear warm-up to 1, then cosine decay to 0 at ``total``."""
     if step < warmup:

@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
 
-from ilkit.algos.bc import TrainConfig, check_settings, train_on_dataset
+from ilkit.algos.bc import TrainConfig, check_spec, train_on_dataset
 from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, GateConfig, QueryConfig
 from ilkit.algos.dagger.loop import DaggerRun, mean_evaluations
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
@@ -140,8 +140,7 @@ class BenchConfig:
             raise IlkitError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
         check_metaworld_obs(self.metaworld_obs)
         p = self.dagger.policy  # BC trains it too, before any run would check it
-        check_settings(p.head, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth,
-                       head_kwargs=p.head_kwargs)
+        check_spec(p)
         for method in self.methods:  # the runs' own configs check every shared setting, once
             for sampler in self.samplers:
                 self.dagger.curve(method, "fork", sampler, "data", self.seed, {}, None)

@@ -18,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ilkit.algos import TrainConfig, train_on_dataset
-from ilkit.algos.bc import check_settings
+from ilkit.algos.bc import check_spec
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
 from ilkit.collect.operators import MODE_OF, record_with_operator
 from ilkit.collect.recorder import ensure_demos
@@ -70,8 +70,7 @@ class InterfacesConfig:
             raise IlkitError("bench interfaces: demos and episodes must be >= 1")
         check_metaworld_obs(self.metaworld_obs)
         p = self.policy
-        check_settings(p.head, discrete=False, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden, depth=p.depth,
-                       head_kwargs=p.head_kwargs)
+        check_spec(p, discrete=False)
 
 
 def action_jerk(actions: list[np.ndarray]) -> float:

@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 import torch
 
-from ilkit.algos.bc import TrainConfig, check_settings, finished_run, train_on_dataset
+from ilkit.algos.bc import TrainConfig, check_spec, finished_run, train_on_dataset
 from ilkit.algos.distill import DistillConfig, distill
 from ilkit.bench.speed import decision_seconds
 from ilkit.bench.suite import check_metaworld_obs, metaworld_view
@@ -128,10 +128,8 @@ class StepsConfig:
             self.train_config(c)
             self.reflow_config(c)
             for head in self.heads:
-                spec = self.spec(c, head)
                 try:
-                    check_settings(head, execute=spec.execute, chunk=spec.chunk, n_obs=spec.n_obs, hidden=spec.hidden,
-                                   depth=spec.depth, head_kwargs=spec.head_kwargs)
+                    check_spec(self.spec(c, head))
                 except IlkitError as e:
                     raise IlkitError(f"bench steps: case {c.env!r}: {e}") from None
 

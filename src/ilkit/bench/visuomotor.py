@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ilkit.algos import TrainConfig, train_on_dataset
-from ilkit.algos.bc import check_settings
+from ilkit.algos.bc import check_spec
 from ilkit.collect.recorder import ensure_demos
 from ilkit.config import to_dict
 from ilkit.envs.registry import env_spec, make_env
@@ -92,10 +92,8 @@ class VisuomotorConfig:
         for c in self.conditions:
             self.train_config(c)
             for h in self.heads:
-                spec = self.spec(c, h)
                 try:
-                    check_settings(h, execute=spec.execute, chunk=spec.chunk, n_obs=spec.n_obs, hidden=spec.hidden,
-                                   depth=spec.depth, head_kwargs=spec.head_kwargs)
+                    check_spec(self.spec(c, h))
                 except IlkitError as e:
                     raise IlkitError(f"bench visuomotor: condition {c.name!r}: {e}") from None
 

@@ -39,7 +39,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from ilkit.algos.bc import check_settings, fit_policy
+from ilkit.algos.bc import check_spec, fit_policy
 from ilkit.algos.dagger.buffers import buffers, concat_steps, record_rollout
 from ilkit.algos.dagger.config import TRAIN_SEED_STRIDE, DaggerConfig, beta_schedule, from_legacy  # noqa: F401 (re-exported)
 from ilkit.algos.dagger.queries import Asker, EnsembleAsker, NoveltyAsker, NoveltyCover
@@ -115,8 +115,7 @@ class DaggerRun:
         if not self.has_expert and cfg.data is None and cfg.init_run is None:
             raise IlkitError(f"--gate human on {cfg.env}: it has no scripted expert to collect demos with; "
                              f"record some (ilkit record {cfg.env} --out DIR) and pass --data DIR")
-        check_settings(p.head, discrete=self.discrete, execute=p.execute, chunk=p.chunk, n_obs=p.n_obs, hidden=p.hidden,
-                       depth=p.depth, head_kwargs=p.head_kwargs)
+        check_spec(p, discrete=self.discrete)
         PolicyConfig.for_data(p, self.info.obs.shape, self.info.action.size, self.info.action.choices)  # obs_dims vs the env
         if cfg.data is not None:  # the demos must be of this env, with its observations and actions
             ds = Dataset(cfg.data)
